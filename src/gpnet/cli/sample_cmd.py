@@ -1,0 +1,5 @@
+"""CLI commands (being written)."""
+
+
+def register(app):
+    """Add this stage's commands to ``app``."""

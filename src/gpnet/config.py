@@ -1,0 +1,94 @@
+"""Validated dataclass configs, one per stage, saved next to every output they produce.
+
+A stage config is a frozen dataclass deriving from :class:`StageConfig`; it validates in
+``validate()`` (called from ``__post_init__``), round-trips through ``to_dict`` /
+``from_dict`` (unknown keys are an error, naming the key) and JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any, TypeVar
+
+from gpnet.errors import ConfigError
+
+C = TypeVar("C", bound="StageConfig")
+
+
+def _plain(value: Any) -> Any:
+    """Convert tuples and nested dataclasses to JSON-compatible values."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class StageConfig:
+    """Base class of stage configs: validation, dict and JSON round trips."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:  # overridden by stages; the base has nothing to check
+        """Raise :class:`ConfigError` naming the first invalid field."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls: type[C], data: dict[str, Any]) -> C:
+        if not isinstance(data, dict):
+            raise ConfigError(f"{cls.__name__}: expected a mapping, got {type(data).__name__}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - set(fields))
+        if unknown:
+            raise ConfigError(f"{cls.__name__}: unknown key(s) {', '.join(unknown)}")
+        kwargs = {}
+        for name, value in data.items():
+            default = getattr(cls, name, None) if name in fields else None
+            if isinstance(value, list) and isinstance(default, tuple):
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+            kwargs[name] = value
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:  # missing required fields
+            raise ConfigError(f"{cls.__name__}: {exc}") from None
+
+    @classmethod
+    def from_json(cls: type[C], text: str) -> C:
+        try:
+            return cls.from_dict(json.loads(text))
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{cls.__name__}: invalid JSON ({exc})") from None
+
+    def replace(self: C, **changes: Any) -> C:
+        return dataclasses.replace(self, **changes)
+
+
+def require(condition: bool, owner: str, message: str) -> None:
+    """Raise ``ConfigError('owner: message')`` unless ``condition`` holds."""
+    if not condition:
+        raise ConfigError(f"{owner}: {message}")
+
+
+def require_positive(owner: str, **values: float) -> None:
+    """Each named value must be a finite number > 0."""
+    for name, value in values.items():
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        require(ok and math.isfinite(value) and value > 0, owner, f"{name} must be > 0, got {value!r}")
+
+
+def require_non_negative(owner: str, **values: float) -> None:
+    """Each named value must be a finite number >= 0."""
+    for name, value in values.items():
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        require(ok and math.isfinite(value) and value >= 0, owner, f"{name} must be >= 0, got {value!r}")

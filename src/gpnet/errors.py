@@ -1,0 +1,28 @@
+"""Exceptions that carry a one-line, user-facing message.
+
+The CLI prints ``str(error)`` of any :class:`GpnetError` on one line and exits non-zero;
+library code raises these (never a bare traceback from deep inside a dependency) for bad
+input: missing files, corrupt meshes, NaN points, wrong shapes, bad configs.
+"""
+
+from __future__ import annotations
+
+
+class GpnetError(Exception):
+    """Base class: a problem the user can fix, described in one line."""
+
+
+class ConfigError(GpnetError, ValueError):
+    """A config value is out of range or of the wrong type."""
+
+
+class InputError(GpnetError, ValueError):
+    """Array input of the wrong shape, dtype or with non-finite values."""
+
+
+class MeshError(GpnetError):
+    """A mesh file is missing, unreadable, or cannot be repaired."""
+
+
+class FileFormatError(GpnetError):
+    """A file does not follow its documented format (message names file and line)."""
