@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import typing
 from typing import Any, TypeVar
 
 from gpnet.errors import ConfigError
@@ -26,6 +27,10 @@ def _plain(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     return value
+
+
+def _is_tuple_hint(hint: Any) -> bool:
+    return hint is tuple or typing.get_origin(hint) is tuple
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,10 +57,13 @@ class StageConfig:
         unknown = sorted(set(data) - set(fields))
         if unknown:
             raise ConfigError(f"{cls.__name__}: unknown key(s) {', '.join(unknown)}")
+        hints = typing.get_type_hints(cls)
         kwargs = {}
         for name, value in data.items():
-            default = getattr(cls, name, None) if name in fields else None
-            if isinstance(value, list) and isinstance(default, tuple):
+            hint = hints.get(name)
+            if isinstance(hint, type) and issubclass(hint, StageConfig) and isinstance(value, dict):
+                value = hint.from_dict(value)  # nested stage config
+            elif isinstance(value, list) and _is_tuple_hint(hint):
                 value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
             kwargs[name] = value
         try:
@@ -72,6 +80,12 @@ class StageConfig:
 
     def replace(self: C, **changes: Any) -> C:
         return dataclasses.replace(self, **changes)
+
+    def sha256(self) -> str:
+        """A content hash of the resolved config (a cache key)."""
+        import hashlib
+
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
 def require(condition: bool, owner: str, message: str) -> None:

@@ -61,7 +61,9 @@ from gpnet.grasp.formats import (
     parse_gpnet_text,
     read_acronym_h5,
     read_gpnet_text,
+    read_grasp_sets,
     write_acronym_h5,
+    write_grasp_sets,
     write_gpnet_text,
 )
 
@@ -79,8 +81,10 @@ __all__ = [
     "parse_gpnet_text",
     "read_acronym_h5",
     "read_gpnet_text",
+    "read_grasp_sets",
     "write_acronym_h5",
     "write_gpnet_text",
+    "write_grasp_sets",
     "pairwise_rotation_distance",
     "pitch_basis",
     "pitch_from_rotations",

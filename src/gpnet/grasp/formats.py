@@ -13,6 +13,13 @@ ACRONYM-style HDF5 (``.h5``)
     ``(N,)`` per quality (``success`` and ``score`` among them when known),
     ``grasps/widths`` ``(N,)``, ``grasps/contacts`` ``(N, 2, 3)``, ``grasps/normals``
     ``(N, 2, 3)``, ``grasps/groups`` ``(N,)``; root attribute ``object_id``.
+
+gpnet grasp sets (``.h5`` with several objects)
+    One group per object id, each holding the ACRONYM-style ``grasps/...`` layout above;
+    root attributes ``gpnet_grasp_sets = 1`` and ``gpnet_format_version``.
+    :func:`write_grasp_sets` / :func:`read_grasp_sets` pick the format by extension:
+    ``.txt`` is the GPNet pose text, ``.h5``/``.hdf5`` gpnet grasp sets (a single-object
+    ACRONYM-style file is read too).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gpnet.errors import FileFormatError
+from gpnet.errors import FileFormatError, GpnetError
 from gpnet.grasp.container import Grasps
 from gpnet.grasp.frames import CentreConvention
 from gpnet.io.atomic import atomic_path, atomic_write_text
@@ -106,32 +113,55 @@ def read_gpnet_text(path: str | os.PathLike) -> dict[str, Grasps]:
 
 
 # ------------------------------------------------------------------ ACRONYM-style HDF5
+def _write_grasp_group(group, grasps: Grasps, qualities: dict[str, np.ndarray]) -> None:
+    g = group.create_group("grasps")
+    g.attrs["centre_convention"] = CentreConvention.MIDPOINT.value
+    g.attrs["frame"] = "world <- gripper; X closing, Z fingertips->palm, approach -Z; metres"
+    g.create_dataset("transforms", data=grasps.matrices())
+    g.create_dataset("widths", data=grasps.widths)
+    g.create_dataset("contacts", data=grasps.contacts)
+    g.create_dataset("normals", data=grasps.normals)
+    g.create_dataset("groups", data=grasps.groups)
+    q = g.create_group("qualities")
+    qualities = dict(qualities)
+    if not np.all(np.isnan(grasps.scores)):
+        qualities.setdefault("score", grasps.scores)
+    for name, values in qualities.items():
+        values = np.asarray(values)
+        if values.shape != (len(grasps),):
+            raise FileFormatError(f"quality {name!r}: expected shape ({len(grasps)},), got {values.shape}")
+        q.create_dataset(name, data=values)
+
+
+def _read_grasp_group(group, source: str) -> tuple[Grasps, dict[str, np.ndarray]]:
+    if "grasps/transforms" not in group:
+        raise FileFormatError(f"{source}: no 'grasps/transforms' dataset")
+    g = group["grasps"]
+    transforms = np.asarray(g["transforms"], dtype=np.float64)
+    if transforms.ndim != 3 or transforms.shape[1:] != (4, 4):
+        raise FileFormatError(f"{source}: grasps/transforms must be (N, 4, 4), got {transforms.shape}")
+    convention = g.attrs.get("centre_convention", CentreConvention.MIDPOINT.value)
+    columns = {name: np.asarray(g[name]) for name in ("widths", "contacts", "normals", "groups") if name in g}
+    qualities = {name: np.asarray(ds) for name, ds in g["qualities"].items()} if "qualities" in g else {}
+    widths = columns.pop("widths", None)
+    try:
+        grasps = Grasps.from_matrices(transforms, widths=widths, convention=convention,
+                                      scores=qualities.get("score"), **columns)
+    except GpnetError as exc:
+        raise FileFormatError(f"{source}: {exc}") from None
+    return grasps, qualities
+
+
 def write_acronym_h5(path: str | os.PathLike, grasps: Grasps, object_id: str = "",
                      qualities: dict[str, np.ndarray] | None = None) -> None:
     """Write grasps (and per-grasp qualities ``(N,)``) to an ACRONYM-style HDF5, atomically."""
     import h5py
 
-    qualities = dict(qualities or {})
-    if not np.all(np.isnan(grasps.scores)):
-        qualities.setdefault("score", grasps.scores)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs["object_id"] = object_id
             f.attrs["gpnet_format_version"] = FORMAT_VERSION
-            g = f.create_group("grasps")
-            g.attrs["centre_convention"] = CentreConvention.MIDPOINT.value
-            g.attrs["frame"] = "world <- gripper; X closing, Z fingertips->palm, approach -Z; metres"
-            g.create_dataset("transforms", data=grasps.matrices())
-            g.create_dataset("widths", data=grasps.widths)
-            g.create_dataset("contacts", data=grasps.contacts)
-            g.create_dataset("normals", data=grasps.normals)
-            g.create_dataset("groups", data=grasps.groups)
-            q = g.create_group("qualities")
-            for name, values in qualities.items():
-                values = np.asarray(values)
-                if values.shape != (len(grasps),):
-                    raise FileFormatError(f"quality {name!r}: expected shape ({len(grasps)},), got {values.shape}")
-                q.create_dataset(name, data=values)
+            _write_grasp_group(f, grasps, qualities or {})
 
 
 def read_acronym_h5(path: str | os.PathLike) -> tuple[str, Grasps, dict[str, np.ndarray]]:
@@ -147,19 +177,54 @@ def read_acronym_h5(path: str | os.PathLike) -> tuple[str, Grasps, dict[str, np.
         raise FileFormatError(f"{path}: no such file")
     try:
         with h5py.File(path, "r") as f:
-            if "grasps/transforms" not in f:
-                raise FileFormatError(f"{path}: no 'grasps/transforms' dataset")
-            g = f["grasps"]
-            transforms = np.asarray(g["transforms"], dtype=np.float64)
-            if transforms.ndim != 3 or transforms.shape[1:] != (4, 4):
-                raise FileFormatError(f"{path}: grasps/transforms must be (N, 4, 4), got {transforms.shape}")
-            convention = g.attrs.get("centre_convention", CentreConvention.MIDPOINT.value)
-            columns = {name: np.asarray(g[name]) for name in ("widths", "contacts", "normals", "groups") if name in g}
-            qualities = {name: np.asarray(ds) for name, ds in g["qualities"].items()} if "qualities" in g else {}
+            grasps, qualities = _read_grasp_group(f, str(path))
             object_id = str(f.attrs.get("object_id", ""))
     except OSError as exc:
         raise FileFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
-    widths = columns.pop("widths", None)
-    scores = qualities.get("score")
-    grasps = Grasps.from_matrices(transforms, widths=widths, convention=convention, scores=scores, **columns)
     return object_id, grasps, qualities
+
+
+# ------------------------------------------------------------------ multi-object grasp sets
+def write_grasp_sets(path: str | os.PathLike, sets: dict[str, Grasps],
+                     qualities: dict[str, dict[str, np.ndarray]] | None = None) -> None:
+    """Write ``{object_id: grasps}`` by extension: ``.txt`` GPNet text, ``.h5``/``.hdf5`` gpnet sets."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".txt":
+        write_gpnet_text(path, sets)
+        return
+    if suffix not in (".h5", ".hdf5"):
+        raise FileFormatError(f"{path}: unknown grasp file extension {suffix!r} (use .txt or .h5)")
+    import h5py
+
+    qualities = qualities or {}
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["gpnet_grasp_sets"] = 1
+            f.attrs["gpnet_format_version"] = FORMAT_VERSION
+            for object_id, grasps in sets.items():
+                if not object_id or "/" in object_id:
+                    raise FileFormatError(f"object id {object_id!r} cannot be an HDF5 group name")
+                _write_grasp_group(f.create_group(object_id), grasps, qualities.get(object_id, {}))
+
+
+def read_grasp_sets(path: str | os.PathLike) -> dict[str, Grasps]:
+    """Read ``{object_id: grasps}`` (file order kept) from any grasp file gpnet writes."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".txt":
+        return read_gpnet_text(path)
+    if suffix not in (".h5", ".hdf5"):
+        raise FileFormatError(f"{path}: unknown grasp file extension {suffix!r} (use .txt or .h5)")
+    import h5py
+
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such file")
+    try:
+        with h5py.File(path, "r") as f:
+            if "grasps" in f:  # a single-object ACRONYM-style file
+                grasps, _ = _read_grasp_group(f, str(path))
+                return {str(f.attrs.get("object_id", "")) or path.stem: grasps}
+            return {name: _read_grasp_group(f[name], f"{path}:{name}")[0] for name in f.keys()}
+    except OSError as exc:
+        raise FileFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
