@@ -1,5 +1,151 @@
-"""CLI commands (being written)."""
+"""``gpnet generate`` and ``gpnet dataset ...``: the dataset factory's CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from gpnet.errors import GpnetError
+
+dataset_app = typer.Typer(help="Inspect, export and import grasp datasets.", no_args_is_help=True)
 
 
-def register(app):
-    """Add this stage's commands to ``app``."""
+def generate(
+    out: Path = typer.Option(..., "--out", help="Dataset folder to create or resume."),
+    objects: Optional[list[Path]] = typer.Option(None, "--objects", help="Mesh files or folders (default: the bundled synthetic objects)."),
+    preset: str = typer.Option("default", help="Config preset: default (laptop) or paper (~100k candidates/object)."),
+    config_file: Optional[Path] = typer.Option(None, "--config", help="A GenerateConfig JSON (overrides --preset)."),
+    scenes: Optional[int] = typer.Option(None, help="Stable poses (scenes) per object."),
+    views: Optional[int] = typer.Option(None, help="Rendered views per scene."),
+    pairs: Optional[int] = typer.Option(None, help="Antipodal contact pairs per scene."),
+    pitches: Optional[int] = typer.Option(None, help="Pitches sampled per contact pair."),
+    protocol: Optional[str] = typer.Option(None, help="Physics protocol: seed or gpnet."),
+    seed: Optional[int] = typer.Option(None, help="Master seed."),
+    jobs: int = typer.Option(1, help="Worker processes (or Ray CPUs)."),
+    backend: str = typer.Option("local", help="local (process pool) or ray."),
+    ray_address: Optional[str] = typer.Option(None, help="Address of a running Ray cluster (with --backend ray)."),
+    bundled_count: int = typer.Option(20, help="Number of bundled synthetic objects when --objects is not given."),
+) -> None:
+    """Meshes in, a grasp dataset out: prepare, stable poses, candidates, scores, trials, clean-up, views."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from gpnet.data.config import ExecutionOptions, GenerateConfig, preset as make_preset
+    from gpnet.data.factory import generate_dataset
+    from gpnet.data.splits import make_splits, write_splits
+
+    try:
+        config = GenerateConfig.from_json(config_file.read_text()) if config_file else make_preset(preset)
+    except (OSError, ValueError) as exc:
+        raise GpnetError(f"cannot use config: {exc}") from None
+    changes = {k: v for k, v in {"scenes_per_object": scenes, "views_per_scene": views, "protocol": protocol,
+                                 "seed": seed}.items() if v is not None}
+    sampling = {k: v for k, v in {"pairs": pairs, "pitches": pitches}.items() if v is not None}
+    if sampling:
+        changes["sampling"] = config.sampling.replace(**sampling)
+    config = config.replace(**changes)
+    options = ExecutionOptions(jobs=jobs, backend=backend, ray_address=ray_address)
+    if not objects:
+        from gpnet.objects.bundled import bundled_objects
+
+        objects = [bundled_objects(Path(out) / "sources", count=bundled_count)]
+    trials = {"n": 0}
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                  TimeElapsedColumn(), TimeRemainingColumn()) as progress:
+        task = progress.add_task("objects", total=None, rate="")
+        import time
+
+        start = time.perf_counter()
+
+        def on_done(done, finished, total):
+            if done.ok:
+                trials["n"] += done.stats["candidates"]
+            else:
+                progress.console.print(f"[red]failed[/red] {done.object_id}: {done.error}")
+            elapsed = time.perf_counter() - start
+            progress.update(task, completed=finished, total=total, rate=f"{trials['n'] / max(elapsed, 1e-9):.0f} kept candidates/s")
+
+        manifest = generate_dataset(objects, out, config, options, on_done)
+    write_splits(out, make_splits(list(manifest["objects"]), seed=config.seed))
+    totals = manifest["totals"]
+    typer.echo(f"{out}: {totals['objects']} objects, {totals['scenes']} scenes, {totals['views']} views, "
+               f"{totals['candidates']} candidates, success rate {100 * totals['success_rate']:.1f} % "
+               f"({manifest['run']['generated']} generated, {manifest['run']['skipped']} already done)")
+    if manifest["failed"]:
+        for object_id, reason in manifest["failed"].items():
+            typer.echo(f"failed: {object_id}: {reason}", err=True)
+        raise typer.Exit(1)
+
+
+@dataset_app.command("info")
+def info(dataset: Path = typer.Argument(..., help="Dataset folder."),
+         as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table.")) -> None:
+    """Objects, scenes, views, candidates, success rate, outcomes, analytic-vs-physics agreement."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from gpnet.data.info import dataset_info
+
+    report = dataset_info(dataset)
+    if as_json:
+        typer.echo(json.dumps(report, indent=2, sort_keys=True))
+        return
+    console = Console()
+    t = report["totals"]
+    console.print(f"[bold]{dataset}[/bold]: {t['objects']} objects, {t['scenes']} scenes, {t['views']} views, "
+                  f"{t['candidates']} candidates, success rate {100 * t['success_rate']:.1f} %")
+    table = Table("outcome", "count", "share %")
+    for name, count in report["outcomes"].items():
+        table.add_row(name, str(count), f"{100 * count / max(t['candidates'], 1):.1f}")
+    console.print(table)
+    a = report["analytic_vs_physics"]
+    console.print(f"Ferrari–Canny vs physics: agreement {100 * a['agreement']:.1f} %, success if force closure "
+                  f"{100 * a['success_rate_if_force_closure']:.1f} %, otherwise {100 * a['success_rate_if_not_force_closure']:.1f} %, "
+                  f"ε AUC {a['epsilon_auc']:.3f}")
+
+
+@dataset_app.command("export")
+def export(dataset: Path = typer.Argument(..., help="Dataset folder."),
+           out: Path = typer.Option(..., "--out", help="Output folder."),
+           fmt: str = typer.Option("acronym", "--format", help="acronym (one HDF5 per object) or gpnet (annotations/ layout).")) -> None:
+    """Export grasps and success labels to an ACRONYM-style or GPNet annotation layout."""
+    from gpnet.data.interop import export_acronym, export_gpnet_annotations
+
+    if fmt == "acronym":
+        written = export_acronym(dataset, out)
+    elif fmt == "gpnet":
+        written = export_gpnet_annotations(dataset, out)
+    else:
+        raise GpnetError(f"unknown format {fmt!r} (acronym, gpnet)")
+    typer.echo(f"exported {len(written)} objects to {out}")
+
+
+@dataset_app.command("import")
+def import_(source: list[Path] = typer.Argument(..., help="ACRONYM .h5 files, or a GPNet annotations/ folder."),
+            out: Path = typer.Option(..., "--out", help="A grasp-set file (.h5) with success labels."),
+            fmt: str = typer.Option("acronym", "--format", help="acronym or gpnet.")) -> None:
+    """Import ground-truth grasps (with success labels) into a gpnet grasp-set file."""
+    import numpy as np
+
+    from gpnet.data.interop import import_acronym, import_gpnet_annotations
+    from gpnet.grasp import write_grasp_sets
+
+    if fmt == "acronym":
+        loaded = import_acronym(source)
+    elif fmt == "gpnet":
+        if len(source) != 1:
+            raise GpnetError("--format gpnet takes one annotations/ folder")
+        loaded = import_gpnet_annotations(source[0])
+    else:
+        raise GpnetError(f"unknown format {fmt!r} (acronym, gpnet)")
+    write_grasp_sets(out, {k: g for k, (g, _) in loaded.items()},
+                     {k: {"success": np.asarray(s, dtype=np.int64)} for k, (_, s) in loaded.items()})
+    typer.echo(f"imported {len(loaded)} objects, {sum(len(g) for g, _ in loaded.values())} grasps into {out}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``generate`` and the ``dataset`` group to ``app``."""
+    app.command("generate")(generate)
+    app.add_typer(dataset_app, name="dataset")

@@ -134,6 +134,7 @@ def _open(path: Path):
     except OSError as exc:
         raise DatasetError(f"{path}: corrupt or not an HDF5 file ({exc})") from None
     version = handle.attrs.get("schema_version")
+    version = int(version) if isinstance(version, (int, np.integer)) else version
     if version != SCHEMA_VERSION:
         handle.close()
         raise DatasetError(f"{path}: schema version {version!r}, this gpnet reads {SCHEMA_VERSION}")

@@ -45,7 +45,7 @@ views/intrinsics           (V, 4) float64     fx, fy, cx, cy (pixels); attrs wid
 views/extrinsics           (V, 4, 4) float64  world ← camera, OpenCV (+Z forward, +Y down)
 views/depth                (V, H, W) float32  metric depth along +Z (m); 0 = no hit
 views/rgb                  (V, H, W, 3) uint8
-views/mask                 (V, H, W) int16    1 = object, 0 = plane, −1 = background
+views/mask                 (V, H, W) int16    0 = object, −2 = table, −1 = background
 =========================  =================  ============================================
 
 Candidates removed by clean-up (near-duplicates) are not stored; negatives are kept with

@@ -142,7 +142,10 @@ def _read_grasp_group(group, source: str) -> tuple[Grasps, dict[str, np.ndarray]
         raise FileFormatError(f"{source}: grasps/transforms must be (N, 4, 4), got {transforms.shape}")
     convention = g.attrs.get("centre_convention", CentreConvention.MIDPOINT.value)
     columns = {name: np.asarray(g[name]) for name in ("widths", "contacts", "normals", "groups") if name in g}
-    qualities = {name: np.asarray(ds) for name, ds in g["qualities"].items()} if "qualities" in g else {}
+    qualities: dict[str, np.ndarray] = {}
+    if "qualities" in g:  # nested names such as ACRONYM's 'flex/object_in_gripper'
+        g["qualities"].visititems(lambda name, obj: qualities.__setitem__(name, np.asarray(obj))
+                                  if hasattr(obj, "shape") else None)
     widths = columns.pop("widths", None)
     try:
         grasps = Grasps.from_matrices(transforms, widths=widths, convention=convention,
