@@ -1,0 +1,106 @@
+"""The render stage's façade: a prepared object → its scene pose → V rendered views.
+
+The scene pose (world ← object) comes from :func:`gpnet.sim.find_stable_poses` when that
+module imports; otherwise :func:`resting_on_bbox_face` (documented fallback).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import numpy as np
+
+from gpnet.errors import InputError
+from gpnet.render.config import RenderConfig
+from gpnet.render.pybullet_renderer import View, render_view
+from gpnet.render.scene import scene_from_prepared
+from gpnet.render.views import ViewConfig, sample_cameras
+
+#: Faces of the axis-aligned bounding box, as the object-frame axis that points down.
+_DOWN_AXES = np.array([[0, 0, -1], [0, 0, 1], [0, -1, 0], [0, 1, 0], [-1, 0, 0], [1, 0, 0]], dtype=np.float64)
+
+
+def _rotation_taking(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation taking unit vector ``a`` to ``b`` (both axis-aligned here)."""
+    v, c = np.cross(a, b), float(np.dot(a, b))
+    if np.linalg.norm(v) < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        axis = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        axis -= a * np.dot(axis, a)
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)  # a half turn about axis ⟂ a
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def resting_on_bbox_face(vertices) -> np.ndarray:
+    """Fallback scene pose ``(4, 4)`` world ← object: the object rests on one face of its
+    object-frame bounding box — the face giving the lowest vertex-centroid height (the
+    most stable of the six) — lifted to touch ``z = 0``, bbox centred on ``x = y = 0``.
+
+    No physics: this is used only when :mod:`gpnet.sim` is unavailable.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] == 0 or not np.all(np.isfinite(v)):
+        raise InputError(f"resting_on_bbox_face: expected finite vertices (N, 3), got shape {v.shape}")
+    best = None
+    for down in _DOWN_AXES:
+        rot = _rotation_taking(down, np.array([0.0, 0.0, -1.0]))
+        rv = v @ rot.T
+        height = rv[:, 2].mean() - rv[:, 2].min()
+        if best is None or height < best[0] - 1e-12:
+            best = (height, rot, rv)
+    _, rot, rv = best
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    lo, hi = rv.min(axis=0), rv.max(axis=0)
+    pose[:3, 3] = [-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]]
+    return pose
+
+
+def scene_pose(prepared: Any, seed: int) -> tuple[np.ndarray, str]:
+    """``(pose (4, 4), source)``: a stable pose from :mod:`gpnet.sim` (``source="sim"``) or
+    the bounding-box fallback (``source="bbox_face"``)."""
+    try:
+        from gpnet.sim import find_stable_poses
+    except ImportError:
+        find_stable_poses = None
+    if find_stable_poses is not None:
+        return np.asarray(find_stable_poses(prepared, 1, seed)[0], dtype=np.float64), "sim"
+    return resting_on_bbox_face(prepared.mesh.vertices), "bbox_face"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RenderedObject:
+    """Views of one prepared object at one scene pose (world ← object, ``(4, 4)``)."""
+
+    pose: np.ndarray
+    pose_source: str
+    views: tuple[View, ...]
+
+
+def render_object(prepared: Any, n_views: int, seed: int = 0, view_config: ViewConfig | None = None,
+                  render_config: RenderConfig | None = None, pose=None,
+                  progress: Callable[[int], None] | None = None) -> RenderedObject:
+    """Render ``n_views`` seeded views of ``prepared`` at ``pose`` (default: :func:`scene_pose`).
+
+    The seed fixes the scene pose (if not given), the cameras and the depth noise, via
+    independent child generators.
+    """
+    view_config = view_config or ViewConfig()
+    render_config = render_config or RenderConfig()
+    camera_rng, noise_rng = (np.random.default_rng(child) for child in np.random.SeedSequence(seed).spawn(2))
+    if pose is None:
+        pose, source = scene_pose(prepared, seed)
+    else:
+        pose, source = np.asarray(pose, dtype=np.float64), "given"
+    scene = scene_from_prepared(prepared, pose)
+    cameras = sample_cameras(n_views, camera_rng, view_config)
+    views = []
+    for i, camera in enumerate(cameras):
+        views.append(render_view(scene, camera, render_config, noise_rng))
+        if progress is not None:
+            progress(i + 1)
+    return RenderedObject(pose=pose, pose_source=source, views=tuple(views))
