@@ -79,11 +79,8 @@ def test_cli_bad_input(tmp_path, capsys):
 
 
 def _objects_api():
-    try:
-        from gpnet.objects import load_prepared, prepare
-    except ImportError:
-        prepare_module = pytest.importorskip("gpnet.objects.prepare")
-        load_prepared, prepare = prepare_module.load_prepared, prepare_module.prepare
+    from gpnet.objects.prepare import load_prepared, prepare
+
     return prepare, load_prepared
 
 

@@ -42,7 +42,7 @@ def generate(
         raise GpnetError(f"cannot use config: {exc}") from None
     changes = {k: v for k, v in {"scenes_per_object": scenes, "views_per_scene": views, "protocol": protocol,
                                  "seed": seed}.items() if v is not None}
-    sampling = {k: v for k, v in {"pairs": pairs, "pitches": pitches}.items() if v is not None}
+    sampling = {k: v for k, v in {"n_pairs": pairs, "pitches": pitches}.items() if v is not None}
     if sampling:
         changes["sampling"] = config.sampling.replace(**sampling)
     config = config.replace(**changes)

@@ -44,10 +44,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--pose must be 'sim' or 'bbox-face', got {pose!r}")
         if not object_dir.is_dir():
             raise InputError(f"{object_dir} is not a folder")
-        try:
-            from gpnet.objects import load_prepared
-        except ImportError:
-            from gpnet.objects.prepare import load_prepared
+        from gpnet.objects import load_prepared
+
         prepared = load_prepared(object_dir)
         view_config = ViewConfig(width=width, height=height, fov_y_deg=fov)
         render_config = RenderConfig(noise=DepthNoise(enabled=noise))

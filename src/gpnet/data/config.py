@@ -74,7 +74,7 @@ def preset(name: str) -> GenerateConfig:
         return base.replace(
             scenes_per_object=1,
             views_per_scene=25,
-            sampling=base.sampling.replace(pairs=25_000, pitches=4),
+            sampling=base.sampling.replace(n_pairs=25_000, pitches=4),
         )
     raise ValueError(f"unknown preset {name!r} (default, paper)")
 

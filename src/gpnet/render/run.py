@@ -61,15 +61,11 @@ def resting_on_bbox_face(vertices) -> np.ndarray:
 
 
 def scene_pose(prepared: Any, seed: int) -> tuple[np.ndarray, str]:
-    """``(pose (4, 4), source)``: a stable pose from :mod:`gpnet.sim` (``source="sim"``) or
-    the bounding-box fallback (``source="bbox_face"``)."""
-    try:
-        from gpnet.sim import find_stable_poses
-    except ImportError:
-        find_stable_poses = None
-    if find_stable_poses is not None:
-        return np.asarray(find_stable_poses(prepared, 1, seed)[0], dtype=np.float64), "sim"
-    return resting_on_bbox_face(prepared.mesh.vertices), "bbox_face"
+    """``(pose (4, 4), "sim")``: the first stable pose from :func:`gpnet.sim.find_stable_poses`
+    (the bounding-box pose :func:`resting_on_bbox_face` is the CLI's ``--pose bbox-face``)."""
+    from gpnet.sim import find_stable_poses
+
+    return np.asarray(find_stable_poses(prepared, 1, seed)[0], dtype=np.float64), "sim"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,0 +1,49 @@
+"""Evaluation: rule-based and simulated metrics, planners behind one interface, benchmarks, reports.
+
+* :mod:`gpnet.evaluate.rule`: success@k % and coverage@k % against ground-truth positives.
+* :mod:`gpnet.evaluate.simulation`: simulated success@k % through a :class:`Simulator`.
+* :mod:`gpnet.evaluate.planners`: ``plan(observation) -> (Grasps, timing)`` for GPNet, a
+  GPD-like antipodal baseline and random grasps.
+* :mod:`gpnet.evaluate.benchmark`: every planner on the same observations (seed table 1).
+* :mod:`gpnet.evaluate.report`: Markdown + CSV + PNG report folders.
+"""
+
+from gpnet.evaluate.config import (
+    AntipodalPlannerConfig,
+    BenchmarkConfig,
+    RandomPlannerConfig,
+    RuleConfig,
+    SimEvalConfig,
+)
+from gpnet.evaluate.rule import (
+    GraspFileGroundTruth,
+    GroundTruthSource,
+    ObjectMatches,
+    RuleEvaluation,
+    evaluate_rule,
+    match_predictions,
+    rank_predictions,
+    top_k_counts,
+)
+from gpnet.evaluate.simulation import GpnetProtocolSimulator, SeedProtocolSimulator, SimEvaluation, Simulator, evaluate_sim
+
+__all__ = [
+    "AntipodalPlannerConfig",
+    "BenchmarkConfig",
+    "GpnetProtocolSimulator",
+    "GraspFileGroundTruth",
+    "GroundTruthSource",
+    "ObjectMatches",
+    "RandomPlannerConfig",
+    "RuleConfig",
+    "RuleEvaluation",
+    "SeedProtocolSimulator",
+    "SimEvalConfig",
+    "SimEvaluation",
+    "Simulator",
+    "evaluate_rule",
+    "evaluate_sim",
+    "match_predictions",
+    "rank_predictions",
+    "top_k_counts",
+]

@@ -1,0 +1,168 @@
+"""``gpnet benchmark-planners``: every planner on the same observations, timed and scored.
+
+The shape of the seed's table 1 (time to produce 10k grasps per object), plus each
+planner's rule-based success/coverage@k % against the same ground truth (and, given a
+simulator, simulated success@k %).  Planner calls are sequential and single-process so the
+timings are comparable; the first call of each planner is a warm-up that is timed but
+reported separately (model loading, JIT, caches).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from gpnet.evaluate.config import BenchmarkConfig, SimEvalConfig
+from gpnet.evaluate.planners import Observation, Planner
+from gpnet.evaluate.rule import GroundTruthSource, RuleEvaluation, check_known_objects, match_predictions, top_k_counts
+from gpnet.evaluate.simulation import ObjectOutcomes, SimEvaluation, Simulator, statuses_of
+from gpnet.grasp import Grasps
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerRun:
+    """One planner over every observation.
+
+    Attributes:
+        name: the planner's name.
+        labels: ``id/view`` of each observation, in order.
+        seconds: ``(V,)`` float64 wall-clock ``total_s`` per observation.
+        n_grasps: ``(V,)`` int64 grasps produced per observation.
+        timings: the planner's timing dicts, per observation.
+        rule: rule-based evaluation (one item per observation) or None without ground truth.
+        sim: simulation-based evaluation (one item per observation) or None.
+    """
+
+    name: str
+    labels: tuple[str, ...]
+    seconds: np.ndarray
+    n_grasps: np.ndarray
+    timings: tuple[dict, ...]
+    rule: RuleEvaluation | None = None
+    sim: SimEvaluation | None = None
+    grasps: tuple[Grasps, ...] = ()
+
+    def first_view_predictions(self) -> dict[str, Grasps]:
+        """``{object_id: grasps}`` of each object's first observation (a predictions file)."""
+        out: dict[str, Grasps] = {}
+        for label, grasps in zip(self.labels, self.grasps):
+            out.setdefault(label.rsplit("/view", 1)[0], grasps)
+        return out
+
+    def timing_summary(self) -> dict:
+        """Mean/median/max seconds per observation (after the first, warm-up, call; with a
+        single observation, that one) and the grasps produced; ``seconds_per_10k`` scales the
+        mean time to 10k grasps."""
+        steady = self.seconds[1:] if len(self.seconds) > 1 else self.seconds
+        mean_n = float(np.mean(self.n_grasps)) if len(self.n_grasps) else 0.0
+        mean_s = float(np.mean(steady)) if len(steady) else float("nan")
+        return {"planner": self.name, "observations": len(self.labels),
+                "warmup_s": float(self.seconds[0]) if len(self.seconds) else float("nan"),
+                "mean_s": mean_s, "median_s": float(np.median(steady)) if len(steady) else float("nan"),
+                "max_s": float(np.max(steady)) if len(steady) else float("nan"),
+                "mean_grasps": mean_n,
+                "seconds_per_10k": mean_s * 10_000 / mean_n if mean_n > 0 else float("nan")}
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchmarkResult:
+    runs: tuple[PlannerRun, ...]
+    config: BenchmarkConfig
+
+    def table(self) -> list[dict]:
+        """One row per planner: timing summary and mean success/coverage (%) per k."""
+        rows = []
+        for run in self.runs:
+            row = run.timing_summary()
+            ks = self.config.rule.top_k_percent
+            if run.rule is not None:
+                row["success"] = [float(v) for v in run.rule.mean_success(ks)]
+                row["coverage"] = [float(v) for v in run.rule.mean_coverage(ks)]
+            if run.sim is not None:
+                row["sim_success"] = [float(v) for v in run.sim.mean_success()]
+            rows.append(row)
+        return rows
+
+    def summary(self) -> dict:
+        return {"top_k_percent": list(self.config.rule.top_k_percent), "planners": self.table(),
+                "config": self.config.to_dict()}
+
+
+def run_benchmark(observations: Iterable[Observation], planners: Sequence[Planner],
+                  ground_truth: GroundTruthSource | None = None, config: BenchmarkConfig = BenchmarkConfig(),
+                  simulator: Simulator | None = None, sim_config: SimEvalConfig = SimEvalConfig(),
+                  progress: Callable[[str, str], None] | None = None) -> BenchmarkResult:
+    """Run every planner on every observation (same order for all), then evaluate.
+
+    Observations of objects the ground truth does not know are an error.  A planner that
+    returns no grasps for an observation scores 0 there (and is counted, not dropped).
+    """
+    observations = list(observations)
+    if ground_truth is not None:
+        check_known_objects(sorted({o.object_id for o in observations}), ground_truth.object_ids(), "the ground truth")
+    positives = {}
+    if ground_truth is not None:
+        for object_id in sorted({o.object_id for o in observations}):
+            gt, success = ground_truth.grasps(object_id)
+            positives[object_id] = gt[np.asarray(success, dtype=bool)]
+    runs = []
+    for planner in planners:
+        seconds, counts, timings, grasps_per_view = [], [], [], []
+        for obs in observations:
+            grasps, timing = planner.plan(obs)
+            seconds.append(float(timing["total_s"]))
+            counts.append(len(grasps))
+            timings.append(dict(timing))
+            grasps_per_view.append(grasps)
+            if progress is not None:
+                progress(planner.name, obs.label)
+        labels = tuple(o.label for o in observations)
+        rule = None
+        if ground_truth is not None:
+            items = tuple(match_predictions(g, positives[o.object_id], config.rule, o.object_id, o.label)
+                          for o, g in zip(observations, grasps_per_view))
+            rule = RuleEvaluation(items, config.rule)
+        sim = None
+        if simulator is not None:
+            sim = _simulate_views(observations, grasps_per_view, simulator, sim_config)
+        runs.append(PlannerRun(planner.name, labels, np.asarray(seconds), np.asarray(counts, dtype=np.int64),
+                               tuple(timings), rule, sim, tuple(grasps_per_view)))
+    return BenchmarkResult(tuple(runs), config)
+
+
+def _simulate_views(observations: list[Observation], grasps_per_view: list[Grasps], simulator: Simulator,
+                    config: SimEvalConfig) -> SimEvaluation:
+    deepest = max(config.top_k_percent)
+    items = []
+    for obs, grasps in zip(observations, grasps_per_view):
+        if config.max_grasps_per_object:
+            grasps = grasps[: config.max_grasps_per_object]
+        n_ranked = len(grasps)
+        grasps = grasps[: int(top_k_counts(n_ranked, [deepest])[0])]
+        statuses = statuses_of(simulator.simulate(obs.object_id, grasps), len(grasps)) if len(grasps) else np.zeros(0, np.int64)
+        items.append(ObjectOutcomes(obs.label, statuses, np.asarray(grasps.scores), n_ranked))
+    return SimEvaluation(tuple(items), config, dict(simulator.status_names), simulator.success_code)
+
+
+def render_observations(objects_dir, object_ids: Sequence[str], n_views: int, seed: int = 0,
+                        min_points: int = 50) -> list[Observation]:
+    """Observed point clouds of each mesh, as it is (world = mesh frame, standing on z = 0),
+    from ``n_views`` seeded cameras (:func:`gpnet.render.sample_cameras`, one RNG stream per
+    object) rendered with :func:`gpnet.render.render_view`.  Views with fewer than
+    ``min_points`` object points are skipped (the object is out of sight)."""
+    from gpnet.evaluate.planners import _stable_hash
+    from gpnet.evaluate.simulation import find_mesh
+    from gpnet.render import RenderScene, SceneBody, object_points, render_view, sample_cameras
+
+    observations = []
+    for object_id in object_ids:
+        mesh = find_mesh(objects_dir, object_id)
+        scene = RenderScene((SceneBody(mesh, np.eye(4), name=object_id),))
+        rng = np.random.default_rng([seed, _stable_hash(object_id)])
+        for view, camera in enumerate(sample_cameras(n_views, rng)):
+            points = object_points(render_view(scene, camera), body=0)
+            if len(points) >= min_points:
+                observations.append(Observation(object_id, points, camera.position, view))
+    return observations

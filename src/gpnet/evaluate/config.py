@@ -1,0 +1,158 @@
+"""Configs of the evaluation stage: rule-based matching, simulation, planners, benchmark.
+
+All lengths in metres, angles in degrees (as a user types them), k in percent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from gpnet.config import StageConfig, require, require_non_negative, require_positive
+
+#: The seed's (and GPNet's public code's) top-k% levels.
+DEFAULT_TOP_K = (10, 30, 50, 100)
+
+
+def _check_top_k(owner: str, top_k: tuple) -> None:
+    require(len(top_k) > 0, owner, "top_k_percent must not be empty")
+    for k in top_k:
+        ok = isinstance(k, (int, float)) and not isinstance(k, bool) and math.isfinite(k)
+        require(ok and 0 < k <= 100, owner, f"top_k_percent values must lie in (0, 100], got {k!r}")
+    require(list(top_k) == sorted(set(top_k)), owner, f"top_k_percent must be strictly increasing, got {top_k!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleConfig(StageConfig):
+    """Rule-based matching of predictions to ground-truth positives.
+
+    A prediction matches a positive if their MIDPOINT centres are within
+    ``centre_threshold`` (m) and their orientations within ``angle_threshold_deg``
+    (symmetry-aware: the gripper's 180° twin about Z counts as the same grasp unless
+    ``symmetric`` is false).  ``chunk_elements`` bounds the size of one block of the
+    prediction × positive distance matrices (memory, not results).
+    """
+
+    centre_threshold: float = 0.025
+    angle_threshold_deg: float = 30.0
+    symmetric: bool = True
+    top_k_percent: tuple[float, ...] = DEFAULT_TOP_K
+    chunk_elements: int = 4_000_000
+
+    def validate(self) -> None:
+        require_positive("RuleConfig", centre_threshold=self.centre_threshold,
+                         angle_threshold_deg=self.angle_threshold_deg, chunk_elements=self.chunk_elements)
+        require(self.angle_threshold_deg <= 180, "RuleConfig", "angle_threshold_deg must be <= 180")
+        require(isinstance(self.symmetric, bool), "RuleConfig", "symmetric must be true or false")
+        _check_top_k("RuleConfig", tuple(self.top_k_percent))
+
+
+@dataclasses.dataclass(frozen=True)
+class SimEvalConfig(StageConfig):
+    """Simulation-based success@k%.
+
+    ``protocol``: ``gpnet`` (GPNet's public simulator test, meshes used as they are) or
+    ``seed`` (the seed's annotation protocol).  ``max_grasps_per_object`` keeps only that many
+    top-ranked predictions per object *before* the top-k% sets are formed (0 = all); the
+    report states it, since it changes what "100 %" means.
+    """
+
+    protocol: str = "gpnet"
+    top_k_percent: tuple[float, ...] = DEFAULT_TOP_K
+    max_grasps_per_object: int = 0
+
+    def validate(self) -> None:
+        require(self.protocol in ("gpnet", "seed"), "SimEvalConfig", f"protocol must be 'gpnet' or 'seed', got {self.protocol!r}")
+        require(isinstance(self.max_grasps_per_object, int), "SimEvalConfig", "max_grasps_per_object must be an integer")
+        require_non_negative("SimEvalConfig", max_grasps_per_object=self.max_grasps_per_object)
+        _check_top_k("SimEvalConfig", tuple(self.top_k_percent))
+
+
+@dataclasses.dataclass(frozen=True)
+class AntipodalPlannerConfig(StageConfig):
+    """The GPD-like sample-then-score baseline on an observed point cloud.
+
+    Normals: PCA over ``normal_neighbours`` nearest points, oriented towards the camera.
+    Pairs: random point pairs ``(c1, c2)`` with width in ``[min_width, max_width]`` whose
+    connecting line lies inside both friction cones (half-angle ``arctan(friction)``) and
+    whose midpoint is at least ``min_centre_height`` above the support plane; each pair gives
+    ``pitches_per_pair`` grasps (pitch uniform in ``[0, π]``).  With ``collision_check``, a
+    grasp is dropped when its open gripper (fingers at the maximum opening, and the palm)
+    reaches below ``table_clearance`` or contains an observed point; the first round draws
+    ``oversample`` × the pairs ``n_grasps`` needs, later rounds follow the survival rate,
+    for at most ``max_rounds`` rounds and ``max_pairs`` pairs in all (a view with no room for
+    the hand gives few or no grasps, never an endless search).  Score: Ferrari–Canny of the pair (scored only for
+    pairs with a surviving grasp), mass centre = the cloud's centroid.  Antipodal pairs are
+    found among random point pairs, ``pair_batch`` at a time, ``max_pair_trials`` in all.
+    """
+
+    n_grasps: int = 10_000
+    friction: float = 0.5
+    min_width: float = 0.002
+    max_width: float = 0.085
+    min_centre_height: float = 0.005
+    pitches_per_pair: int = 10
+    normal_neighbours: int = 16
+    pair_batch: int = 200_000
+    max_rounds: int = 20
+    collision_check: bool = True
+    table_clearance: float = 0.0
+    oversample: float = 3.0
+    max_pairs: int = 30_000
+    max_pair_trials: int = 4_000_000
+
+    def validate(self) -> None:
+        require(isinstance(self.collision_check, bool), "AntipodalPlannerConfig", "collision_check must be true or false")
+        require(isinstance(self.table_clearance, (int, float)) and math.isfinite(self.table_clearance),
+                "AntipodalPlannerConfig", "table_clearance must be a finite number")
+        require(isinstance(self.oversample, (int, float)) and self.oversample >= 1, "AntipodalPlannerConfig",
+                f"oversample must be >= 1, got {self.oversample!r}")
+        require_positive("AntipodalPlannerConfig", n_grasps=self.n_grasps, friction=self.friction,
+                         max_width=self.max_width, pitches_per_pair=self.pitches_per_pair,
+                         pair_batch=self.pair_batch, max_rounds=self.max_rounds, max_pairs=self.max_pairs,
+                         max_pair_trials=self.max_pair_trials)
+        require_non_negative("AntipodalPlannerConfig", min_width=self.min_width, min_centre_height=self.min_centre_height)
+        require(self.min_width < self.max_width, "AntipodalPlannerConfig", "min_width must be < max_width")
+        require(isinstance(self.normal_neighbours, int) and self.normal_neighbours >= 3,
+                "AntipodalPlannerConfig", f"normal_neighbours must be an integer >= 3, got {self.normal_neighbours!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RandomPlannerConfig(StageConfig):
+    """Random grasps: centres at observed points plus N(0, ``centre_noise``) per axis,
+    rotations uniform on SO(3) turned to approach from the upper half-space, scores U(0, 1)."""
+
+    n_grasps: int = 10_000
+    centre_noise: float = 0.01
+
+    def validate(self) -> None:
+        require_positive("RandomPlannerConfig", n_grasps=self.n_grasps)
+        require_non_negative("RandomPlannerConfig", centre_noise=self.centre_noise)
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchmarkConfig(StageConfig):
+    """``gpnet benchmark-planners``: every planner on the same objects and views.
+
+    ``n_grasps``: grasps each planner is asked for per observation (the seed's table 1
+    uses 10k); ``seed``: the root seed of every planner's RNG (one child per observation).
+    """
+
+    planners: tuple[str, ...] = ("gpnet", "antipodal", "random")
+    n_grasps: int = 10_000
+    seed: int = 0
+    rule: RuleConfig = dataclasses.field(default_factory=RuleConfig)
+
+    def validate(self) -> None:
+        require(len(self.planners) > 0, "BenchmarkConfig", "planners must not be empty")
+        for name in self.planners:
+            require(name in ("gpnet", "antipodal", "random"), "BenchmarkConfig", f"unknown planner {name!r}")
+        require_positive("BenchmarkConfig", n_grasps=self.n_grasps)
+        require(isinstance(self.seed, int) and self.seed >= 0, "BenchmarkConfig", f"seed must be an integer >= 0, got {self.seed!r}")
+
+    @classmethod
+    def from_dict(cls, data):
+        data = dict(data)
+        if isinstance(data.get("rule"), dict):
+            data["rule"] = RuleConfig.from_dict(data["rule"])
+        return super().from_dict(data)

@@ -1,0 +1,382 @@
+"""Grasp planners behind one interface: ``plan(observation) -> (Grasps, timing)``.
+
+* :class:`GpnetPlanner`: the Grasp Proposal Network (``gpnet.model.inference.predict``).
+* :class:`AntipodalPlanner`: a sample-then-score baseline in the spirit of GPD — antipodal
+  contact pairs on the *observed* point cloud (normals estimated from the cloud), each
+  expanded over pitches, hand poses whose open gripper hits the table or the observed cloud
+  dropped (GPD's collision check), the rest ranked by the Ferrari–Canny score; no learning.
+* :class:`RandomPlanner`: random poses near observed points, random scores.
+
+Every planner returns grasps in the observation's world frame (MIDPOINT centres), best
+first, and a timing dict of wall-clock seconds (``total_s`` always; stage times where the
+planner has stages).  Model, scorer and clock are injected, so tests use fakes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from gpnet.errors import InputError
+from gpnet.evaluate.config import AntipodalPlannerConfig, RandomPlannerConfig
+from gpnet.grasp import Grasps
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Observation:
+    """What a planner sees of one object.
+
+    Attributes:
+        object_id: the object's id.
+        points: ``(P, 3)`` float64 observed points (m, world frame, support plane z = 0).
+        camera_position: ``(3,)`` float64 camera centre (m, world) or None; orients normals.
+        view: index of the view among the object's views.
+    """
+
+    object_id: str
+    points: np.ndarray
+    camera_position: np.ndarray | None = None
+    view: int = 0
+
+    def __post_init__(self) -> None:
+        points = np.asarray(self.points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise InputError(f"observation {self.object_id!r}: points must be (P, 3), got {points.shape}")
+        if not np.all(np.isfinite(points)):
+            raise InputError(f"observation {self.object_id!r}: non-finite points")
+        object.__setattr__(self, "points", points)
+        if self.camera_position is not None:
+            cam = np.asarray(self.camera_position, dtype=np.float64).reshape(-1)
+            if cam.shape != (3,) or not np.all(np.isfinite(cam)):
+                raise InputError(f"observation {self.object_id!r}: camera_position must be 3 finite numbers")
+            object.__setattr__(self, "camera_position", cam)
+
+    @property
+    def label(self) -> str:
+        return f"{self.object_id}/view{self.view}"
+
+
+class Planner(Protocol):
+    """A grasp planner (see the module docstring)."""
+
+    name: str
+
+    def plan(self, observation: Observation) -> tuple[Grasps, dict[str, float]]:
+        """Ranked grasps (best first) and wall-clock timings in seconds."""
+
+
+# ------------------------------------------------------------------ GPNet
+class GpnetPlanner:
+    """The network: ``predict(points, checkpoint=...) -> Grasps``, ranked by its scores.
+
+    The default ``predict`` is :func:`gpnet.model.inference.predict` with ``predict_config``
+    (a :class:`gpnet.model.inference.PredictConfig`; None: its defaults); its per-stage
+    timings are reported.  The model is loaded (and cached) by the first call, so a
+    benchmark's first, warm-up call includes the loading.
+    """
+
+    name = "gpnet"
+
+    def __init__(self, checkpoint: Any = None, predict: Callable[..., Grasps] | None = None,
+                 predict_config: Any = None, clock: Callable[[], float] = time.perf_counter):
+        self.checkpoint = checkpoint
+        self.predict_config = predict_config
+        self._predict = predict
+        self._clock = clock
+
+    def plan(self, observation: Observation) -> tuple[Grasps, dict[str, float]]:
+        stages: dict[str, float] = {}
+        if self._predict is None:
+            from gpnet.model.inference import predict  # torch: import on use
+
+            def run(points):
+                return predict(points, checkpoint=self.checkpoint, config=self.predict_config, timings=stages)
+        else:
+            def run(points):
+                return self._predict(points, checkpoint=self.checkpoint)
+        start = self._clock()
+        grasps = run(observation.points)
+        total = self._clock() - start
+        timing = {f"{k}_s": float(v) for k, v in stages.items()}
+        timing["total_s"] = total
+        return grasps.sorted_by_score(), timing
+
+
+# ------------------------------------------------------------------ GPD-like baseline
+def estimate_normals(points: np.ndarray, neighbours: int = 16, viewpoint: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals ``(P, 3)`` of a point cloud ``(P, 3)`` by PCA over the nearest neighbours.
+
+    The normal is the covariance's least-variance direction, flipped to face ``viewpoint``
+    (the camera: a visible surface faces it); without a viewpoint, away from the centroid.
+    """
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 3:
+        raise InputError(f"estimate_normals: need (P >= 3, 3) points, got {pts.shape}")
+    k = min(neighbours, pts.shape[0])
+    _, index = cKDTree(pts).query(pts, k=k)
+    local = pts[index] - pts[index].mean(axis=1, keepdims=True)          # (P, k, 3)
+    covariance = np.einsum("pki,pkj->pij", local, local)
+    _, vectors = np.linalg.eigh(covariance)                              # ascending eigenvalues
+    normals = vectors[:, :, 0]
+    towards = (viewpoint[None, :] - pts) if viewpoint is not None else (pts - pts.mean(axis=0))
+    flip = np.einsum("pi,pi->p", normals, towards) < 0
+    return normals * np.where(flip, -1.0, 1.0)[:, None]
+
+
+def antipodal_pair_mask(c1, c2, n1, n2, friction: float, min_width: float, max_width: float) -> np.ndarray:
+    """``(B,)`` bool: the width ``|c2 − c1|`` fits and the pair is antipodal.
+
+    ``n1, n2`` are outward unit normals; antipodal is :func:`gpnet.quality.force_closure`
+    with closed cones (the sampler's test): the line c1→c2 lies in both friction cones.
+    """
+    from gpnet.quality import force_closure
+
+    width = np.linalg.norm(c2 - c1, axis=1)
+    fits = (width >= min_width) & (width <= max_width)
+    closed = force_closure(np.stack([c1, c2], axis=1), np.stack([n1, n2], axis=1), friction, strict=False)
+    return fits & closed
+
+
+def gripper_boxes(spec, opening: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The open gripper's boxes in its own (SIMULATOR) frame: centres ``(3, 3)`` and half
+    extents ``(3, 3)`` (m) of the left finger, the right finger and the palm, fingers with
+    their inner faces at ``±opening / 2`` (default the gripper's ``max_opening``)."""
+    w = spec.max_opening if opening is None else float(opening)
+    pad, palm = np.asarray(spec.pad_size, float), np.asarray(spec.palm_size, float)
+    x = w / 2.0 + pad[0] / 2.0
+    centres = np.array([[-x, 0.0, 0.0], [x, 0.0, 0.0], [0.0, 0.0, spec.palm_centre_z]])
+    return centres, np.stack([pad / 2.0, pad / 2.0, palm / 2.0])
+
+
+def _box_frames(grasps: Grasps, spec, centres: np.ndarray) -> np.ndarray:
+    """World positions ``(N, B, 3)`` of the box centres of each grasp's gripper."""
+    origins = grasps.centres + spec.centre_offset * grasps.rotations[:, :, 2]
+    return origins[:, None, :] + np.einsum("nij,bj->nbi", grasps.rotations, centres)
+
+
+def gripper_lowest_z(grasps: Grasps, spec, opening: float | None = None) -> np.ndarray:
+    """``(N,)`` lowest world z (m) of the open gripper's boxes at each grasp."""
+    centres, half = gripper_boxes(spec, opening)
+    world = _box_frames(grasps, spec, centres)                                   # (N, B, 3)
+    # a box's lowest point: centre z minus the sum of |R_z,i| · half extent i
+    reach = np.einsum("ni,bi->nb", np.abs(grasps.rotations[:, 2, :]), half)
+    return (world[..., 2] - reach).min(axis=1)
+
+
+def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, tree=None, neighbours: int = 32,
+                        opening: float | None = None) -> np.ndarray:
+    """``(N,)`` bool: an observed point lies inside one of the open gripper's boxes.
+
+    For each box the ``neighbours`` points nearest its centre (within its half diagonal) are
+    tested exactly in the box frame, so a box with points inside is found without testing
+    all ``P`` points per grasp.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(grasps) == 0 or len(points) == 0:
+        return np.zeros(len(grasps), dtype=bool)
+    tree = tree if tree is not None else cKDTree(points)
+    centres, half = gripper_boxes(spec, opening)
+    world = _box_frames(grasps, spec, centres)                                   # (N, B, 3)
+    hit = np.zeros(len(grasps), dtype=bool)
+    k = min(neighbours, len(points))
+    for b in range(len(centres)):
+        dist, index = tree.query(world[:, b], k=k, distance_upper_bound=float(np.linalg.norm(half[b])))
+        dist, index = dist.reshape(len(grasps), k), index.reshape(len(grasps), k)
+        found = np.isfinite(dist)
+        local = points[np.where(found, index, 0)] - world[:, b, None, :]          # (N, k, 3) world offsets
+        local = np.einsum("nji,nkj->nki", grasps.rotations, local)                # into the gripper frame
+        inside = np.all(np.abs(local) <= half[b], axis=-1) & found
+        hit |= inside.any(axis=1)
+    return hit
+
+
+class AntipodalPlanner:
+    """GPD-like baseline (see the module docstring and :class:`AntipodalPlannerConfig`).
+
+    ``scorer(contacts (B, 2, 3), normals (B, 2, 3), friction, mass_center (3,)) -> (B,)``
+    defaults to ``gpnet.quality.ferrari_canny``.
+    """
+
+    name = "antipodal"
+
+    def __init__(self, config: AntipodalPlannerConfig = AntipodalPlannerConfig(), seed: int = 0,
+                 scorer: Callable[..., np.ndarray] | None = None, clock: Callable[[], float] = time.perf_counter,
+                 gripper=None):
+        self.config = config
+        self.seed = seed
+        self._scorer = scorer
+        self._clock = clock
+        self._gripper = gripper
+
+    def _rng(self, observation: Observation) -> np.random.Generator:
+        # one independent stream per (seed, view): repeatable whatever the planning order
+        return np.random.default_rng([self.seed, observation.view, _stable_hash(observation.object_id)])
+
+    def plan(self, observation: Observation) -> tuple[Grasps, dict[str, float]]:
+        scorer = self._scorer
+        if scorer is None:
+            from gpnet.quality import ferrari_canny as scorer
+        spec = None
+        if self.config.collision_check:
+            from gpnet.gripper import load_gripper
+
+            spec = self._gripper or load_gripper()
+        cfg = self.config
+        rng = self._rng(observation)
+        pts = observation.points
+        clock = self._clock
+        times = dict.fromkeys(("normals_s", "sampling_s", "collision_s", "scoring_s"), 0.0)
+        t0 = clock()
+        if len(pts) < 3:  # nothing to estimate normals from: no grasps, not an error
+            return Grasps.empty(), {**times, "total_s": clock() - t0, "n_pairs": 0.0}
+        normals = estimate_normals(pts, cfg.normal_neighbours, observation.camera_position)
+        times["normals_s"] = clock() - t0
+        tree = None
+        kept: list[Grasps] = []
+        total = pairs_drawn = 0
+        oversample = cfg.oversample if spec is not None else 1.0
+        budget = [cfg.max_pair_trials]
+        # rounds: draw pairs, expand pitches, drop colliding hands, score the surviving pairs
+        # (Ferrari–Canny is the expensive step, so it runs last, on survivors only); the
+        # number of pairs per round follows the survival rate seen so far
+        for _ in range(cfg.max_rounds):
+            request = min(math.ceil((cfg.n_grasps - total) * oversample / cfg.pitches_per_pair),
+                          cfg.max_pairs - pairs_drawn)
+            if request <= 0:
+                break
+            t = clock()
+            first, second = self._sample_pairs(pts, normals, request, rng, budget)
+            times["sampling_s"] += clock() - t
+            if len(first) == 0:
+                break
+            t = clock()
+            contacts = np.stack([pts[first], pts[second]], axis=1)
+            pair_normals = np.stack([normals[first], normals[second]], axis=1)
+            candidates = self._expand_pitches(contacts, pair_normals, rng, pairs_drawn)
+            if spec is not None:
+                from scipy.spatial import cKDTree
+
+                tree = tree if tree is not None else cKDTree(pts)
+                clear = gripper_lowest_z(candidates, spec) >= cfg.table_clearance
+                clear[clear] = ~gripper_hits_points(candidates[clear], spec, pts, tree)
+                candidates = candidates[clear]
+            times["collision_s"] += clock() - t
+            t = clock()
+            pairs, inverse = np.unique(candidates.groups - pairs_drawn, return_inverse=True)
+            pair_scores = np.asarray(scorer(contacts[pairs], pair_normals[pairs], cfg.friction, pts.mean(axis=0)),
+                                     dtype=np.float64)
+            if pair_scores.shape != (len(pairs),):
+                raise InputError(f"scorer returned shape {pair_scores.shape} for {len(pairs)} pairs")
+            kept.append(candidates.replace(scores=pair_scores[inverse.reshape(-1)]))
+            times["scoring_s"] += clock() - t
+            survival = len(candidates) / (len(first) * cfg.pitches_per_pair)
+            pairs_drawn += len(first)
+            total += len(candidates)
+            if total >= cfg.n_grasps or spec is None:
+                break
+            oversample = min(1.2 / max(survival, 1e-3), 100.0)
+        grasps = Grasps.concatenate(kept).sorted_by_score()[: cfg.n_grasps]
+        times["total_s"] = clock() - t0
+        times["n_pairs"] = float(pairs_drawn)
+        return grasps, times
+
+    def _sample_pairs(self, pts: np.ndarray, normals: np.ndarray, n_pairs: int, rng: np.random.Generator,
+                      budget: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``(first, second)`` of up to ``n_pairs`` antipodal pairs of observed points,
+        testing random point pairs ``pair_batch`` at a time while ``budget[0]`` (random pairs
+        left to test, shared by all rounds of one plan) lasts."""
+        cfg = self.config
+        found_first, found_second, total = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], 0
+        while total < n_pairs and budget[0] > 0:
+            batch = min(cfg.pair_batch, budget[0])
+            budget[0] -= batch
+            i = rng.integers(0, len(pts), batch)
+            j = rng.integers(0, len(pts), batch)
+            keep = antipodal_pair_mask(pts[i], pts[j], normals[i], normals[j], cfg.friction, cfg.min_width, cfg.max_width)
+            keep &= (pts[i, 2] + pts[j, 2]) / 2.0 >= cfg.min_centre_height
+            found_first.append(i[keep])
+            found_second.append(j[keep])
+            total += int(keep.sum())
+        first = np.concatenate(found_first)[:n_pairs]
+        second = np.concatenate(found_second)[:n_pairs]
+        return first, second
+
+    def _expand_pitches(self, contacts, normals, rng, first_group: int = 0) -> Grasps:
+        """``pitches_per_pair`` grasps per pair, pitch uniform in [0, π]; group =
+        ``first_group`` + pair index (unique over rounds); scores unset."""
+        p = self.config.pitches_per_pair
+        n = contacts.shape[0]
+        if n == 0:
+            return Grasps.empty()
+        pitch = rng.uniform(0.0, math.pi, size=n * p)
+        rep = np.repeat(np.arange(n), p)
+        return Grasps.from_contacts(contacts[rep, 0], contacts[rep, 1], pitch, normals=normals[rep],
+                                    groups=rep + first_group)
+
+
+# ------------------------------------------------------------------ random
+def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 3, 3)`` rotations uniform on SO(3), each turned about X (if needed) so that
+    Z_z >= 0, i.e. the gripper approaches from the upper half-space."""
+    from gpnet.grasp import quaternion_to_matrix
+
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    r = quaternion_to_matrix(q)
+    # a half turn about X negates Y and Z and keeps the closing axis
+    flip = r[:, 2, 2] < 0
+    r[flip, :, 1:] *= -1.0
+    return r
+
+
+class RandomPlanner:
+    """Random grasps near observed points (see :class:`RandomPlannerConfig`)."""
+
+    name = "random"
+
+    def __init__(self, config: RandomPlannerConfig = RandomPlannerConfig(), seed: int = 0,
+                 clock: Callable[[], float] = time.perf_counter):
+        self.config = config
+        self.seed = seed
+        self._clock = clock
+
+    def plan(self, observation: Observation) -> tuple[Grasps, dict[str, float]]:
+        rng = np.random.default_rng([self.seed, observation.view, _stable_hash(observation.object_id)])
+        start = self._clock()
+        n = self.config.n_grasps
+        pts = observation.points
+        if len(pts) == 0:
+            return Grasps.empty(), {"total_s": self._clock() - start}
+        centres = pts[rng.integers(0, len(pts), n)] + rng.normal(0.0, self.config.centre_noise, (n, 3))
+        grasps = Grasps(centres, random_rotations(n, rng), scores=rng.uniform(0.0, 1.0, n))
+        grasps = grasps.sorted_by_score()
+        return grasps, {"total_s": self._clock() - start}
+
+
+def _stable_hash(text: str) -> int:
+    """A process-independent 32-bit hash of an id (Python's ``hash`` is salted per run)."""
+    import zlib
+
+    return zlib.crc32(text.encode("utf-8"))
+
+
+def make_planner(name: str, n_grasps: int, seed: int = 0, checkpoint: Any = None) -> Planner:
+    """A planner by name (``gpnet``, ``antipodal``, ``random``) asked for ``n_grasps``."""
+    if name == "gpnet":
+        from gpnet.model.inference import PredictConfig
+
+        # the network scores n_grasps proposals (the seed's "10k grasps per object");
+        # thresholds and NMS keep their defaults, so fewer grasps come out
+        return GpnetPlanner(checkpoint, predict_config=PredictConfig(max_proposals=n_grasps, seed=seed))
+    if name == "antipodal":
+        return AntipodalPlanner(AntipodalPlannerConfig(n_grasps=n_grasps), seed)
+    if name == "random":
+        return RandomPlanner(RandomPlannerConfig(n_grasps=n_grasps), seed)
+    raise InputError(f"unknown planner {name!r} (gpnet, antipodal, random)")

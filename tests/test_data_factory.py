@@ -1,0 +1,182 @@
+"""The dataset factory end to end: determinism, resume after SIGKILL, local pool vs Ray,
+the reader's labels, ``gpnet dataset info`` and bad inputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpnet.cli.main import main
+from gpnet.data.config import ExecutionOptions, GenerateConfig
+from gpnet.data.factory import generate_dataset
+from gpnet.data.records import DatasetError, read_record
+
+
+def tiny_config(**changes) -> GenerateConfig:
+    base = GenerateConfig(scenes_per_object=1, views_per_scene=2, seed=3)
+    base = base.replace(sampling=base.sampling.replace(n_pairs=12, pitches=2),
+                        views=base.views.replace(width=64, height=48))
+    return base.replace(**changes)
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory) -> Path:
+    from gpnet.objects.synth import write_synthesized
+
+    folder = tmp_path_factory.mktemp("meshes")
+    # small, graspable, convex (fast to prepare) objects
+    write_synthesized("cylinder", 1, 0, folder)
+    write_synthesized("can", 2, 0, folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def reference(meshes, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "ds"
+    manifest = generate_dataset([meshes], out, tiny_config())
+    assert manifest["totals"]["objects"] == 3 and not manifest["failed"]
+    return out
+
+
+def object_bytes(root: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted((root / "objects").glob("*.h5"))}
+
+
+def manifest_content(root: Path) -> dict:
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest.pop("timings")
+    return manifest
+
+
+def test_dataset_holds_every_stage(reference):
+    rec = read_record(reference / "objects" / "can-s0-000.h5")
+    assert rec.num_candidates > 0 and rec.num_views == 2
+    c = rec.candidates
+    assert c["contacts"].shape == (rec.num_candidates, 2, 3) and np.all(np.isfinite(c["epsilon"]))
+    assert set(np.unique(c["outcome"])) <= set(rec.outcome_names)
+    assert np.array_equal(c["success"], c["outcome"] == 0)
+    assert rec.views["depth"].shape == (2, 48, 64) and rec.views["depth"].dtype == np.float32
+    assert (rec.views["mask"] == 0).any()  # the object is in view
+    assert rec.config == tiny_config().to_dict() and rec.versions["gpnet"]
+    # the scene is at rest on the plane and centred for the network's crop
+    world = rec.vertices @ rec.scene_poses[0, :3, :3].T + rec.scene_poses[0, :3, 3]
+    assert abs(world[:, 2].min()) < 2e-3
+    assert np.allclose((world.min(0) + world.max(0))[:2] / 2, 0, atol=1e-9)
+
+
+def test_same_seed_gives_identical_content_and_another_seed_does_not(meshes, reference, tmp_path):
+    generate_dataset([meshes], tmp_path / "again", tiny_config(), ExecutionOptions(jobs=2))
+    assert object_bytes(tmp_path / "again") == object_bytes(reference)
+    assert manifest_content(tmp_path / "again") == manifest_content(reference)
+    other = tmp_path / "other"
+    generate_dataset([meshes / "can-s0-000.obj"], other, tiny_config(seed=4))
+    assert (other / "objects" / "can-s0-000.h5").read_bytes() != object_bytes(reference)["can-s0-000.h5"]
+
+
+def test_rerun_is_idempotent_and_a_changed_config_is_refused(meshes, reference, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(reference, copy)
+    manifest = generate_dataset([meshes], copy, tiny_config())
+    assert manifest["run"] == {"requested": 3, "generated": 0, "skipped": 3}
+    with pytest.raises(DatasetError, match="another config"):
+        generate_dataset([meshes], copy, tiny_config(views_per_scene=3))
+
+
+def test_resume_after_sigkill_at_random_points_equals_an_uninterrupted_run(meshes, reference, tmp_path):
+    out = tmp_path / "killed"
+    config_file = tmp_path / "config.json"
+    config_file.write_text(tiny_config().to_json())
+    command = [sys.executable, "-m", "gpnet.cli.main", "generate", "--objects", str(meshes), "--out", str(out),
+               "--config", str(config_file)]
+    rng = np.random.default_rng(0)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    kills = 0
+    for delay in rng.uniform(1.0, 12.0, size=3):
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        time.sleep(delay)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait()
+    final = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert final.returncode == 0, final.stderr
+    assert kills >= 1
+    assert object_bytes(out) == object_bytes(reference)
+    assert manifest_content(out) == manifest_content(reference)
+    leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
+    assert leftovers == []
+
+
+def test_ray_backend_gives_the_same_dataset(meshes, reference, tmp_path):
+    pytest.importorskip("ray")
+    generate_dataset([meshes], tmp_path / "ray", tiny_config(), ExecutionOptions(jobs=2, backend="ray"))
+    assert object_bytes(tmp_path / "ray") == object_bytes(reference)
+
+
+def test_reader_yields_clouds_and_ground_truth_in_one_frame(reference):
+    from gpnet.data.reader import GraspViewDataset
+    from gpnet.data.splits import make_splits, write_splits
+
+    write_splits(reference, make_splits([p.stem for p in (reference / "objects").glob("*.h5")], 0.34, seed=0))
+    ds = GraspViewDataset(reference, split="all")
+    assert len(ds) == 6
+    item = ds[0]
+    rec = read_record(reference / "objects" / f"{item['object_id']}.h5")
+    assert item["points"].dtype == np.float32 and item["points"].shape[1] == 3 and len(item["points"]) > 20
+    assert np.all(item["points"][:, 2] > 0.002) and np.all(np.abs(item["points"][:, :2]) <= 0.11)
+    # observed points lie on the posed mesh surface (same world frame as the ground truth)
+    import trimesh
+
+    pose = rec.scene_poses[item["scene"]]
+    mesh = trimesh.Trimesh(rec.vertices @ pose[:3, :3].T + pose[:3, 3], rec.faces, process=False)
+    dist = np.abs(trimesh.proximity.signed_distance(mesh, item["points"][:200].astype(np.float64)))
+    assert np.median(dist) < 2e-3
+    assert np.allclose(item["gt_centres"], item["gt_contacts"].mean(1), atol=1e-6)
+    assert np.all(np.abs(item["gt_cos"]) <= 1)
+    train, test = GraspViewDataset(reference, "train"), GraspViewDataset(reference, "test")
+    assert not {o for o, _ in train.index} & {o for o, _ in test.index}
+
+
+def test_dataset_info_cli(reference, capsys):
+    assert main(["dataset", "info", str(reference), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["totals"]["objects"] == 3 and sum(report["outcomes"].values()) == report["totals"]["candidates"]
+    assert 0 <= report["analytic_vs_physics"]["agreement"] <= 1
+
+
+def test_bad_inputs_give_one_line_errors(tmp_path, capsys, meshes):
+    assert main(["generate", "--objects", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 1
+    assert "no such file or folder" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["generate", "--objects", str(tmp_path / "empty"), "--out", str(tmp_path / "o2")]) == 1
+    assert "no mesh files" in capsys.readouterr().err
+    ds = tmp_path / "corrupt"
+    (ds / "objects").mkdir(parents=True)
+    (ds / "config.json").write_text("{}")
+    (ds / "objects" / "x.h5").write_bytes(b"broken")
+    assert main(["dataset", "info", str(ds)]) == 1
+    err = capsys.readouterr().err
+    assert "x.h5" in err and "corrupt" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "bad.obj"
+    bad.write_bytes(b"\x00\xff garbage \x13")
+    shutil_dir = tmp_path / "mixed"
+    shutil_dir.mkdir()
+    (shutil_dir / "bad.obj").write_bytes(bad.read_bytes())
+    (shutil_dir / "can.obj").write_bytes((meshes / "can-s0-000.obj").read_bytes())
+    config_file = tmp_path / "c.json"
+    config_file.write_text(tiny_config().to_json())
+    assert main(["generate", "--objects", str(shutil_dir), "--out", str(tmp_path / "o3"), "--config", str(config_file)]) == 1
+    err = capsys.readouterr().err
+    assert "bad" in err
+    assert (tmp_path / "o3" / "objects" / "can.h5").is_file()  # the batch went on
+    assert not (tmp_path / "o3" / "objects" / "bad.h5").exists()

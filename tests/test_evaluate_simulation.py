@@ -1,0 +1,145 @@
+"""Simulation-based success@k % through the Simulator protocol (fake simulators)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gpnet.errors import ConfigError, GpnetError, InputError
+from gpnet.evaluate.config import SimEvalConfig
+from gpnet.evaluate.simulation import (
+    GPNET_STATUS_NAMES,
+    GpnetProtocolSimulator,
+    evaluate_sim,
+    find_mesh,
+    list_mesh_ids,
+)
+from gpnet.grasp import Grasps
+
+KS = (10, 30, 50, 100)
+
+
+def scored(n: int, offset: float = 0.0) -> Grasps:
+    """``n`` grasps whose x-centre encodes their index; scores deliberately not in file order."""
+    order = np.random.default_rng(n).permutation(n)
+    centres = np.zeros((n, 3))
+    centres[:, 0] = order.astype(float)
+    return Grasps(centres, np.repeat(np.eye(3)[None], n, axis=0), scores=1.0 - order / max(n, 1) + offset)
+
+
+class StatusBySlot:
+    """Fake simulator: status = table[int(centre x)]; records what it was asked."""
+
+    status_names = GPNET_STATUS_NAMES
+    success_code = 0
+
+    def __init__(self, table):
+        self.table = np.asarray(table)
+        self.calls = []
+
+    def simulate(self, object_id, grasps):
+        self.calls.append((object_id, len(grasps)))
+        return self.table[grasps.centres[:, 0].astype(int)]
+
+
+def test_success_at_k_on_ranked_predictions():
+    # rank r (best first) has x = r; ranks 0, 1, 4 succeed
+    table = np.array([0, 0, 1, 3, 0, 5, 5, 2, 1, 6])
+    sim = StatusBySlot(table)
+    result = evaluate_sim({"a": scored(10)}, ["a"], sim)
+    # top 1, 3, 5, 10 -> 1/1, 2/3, 3/5, 3/10
+    np.testing.assert_allclose(result.mean_success(), [100.0, 200 / 3, 60.0, 30.0])
+    assert sim.calls == [("a", 10)]
+    counts = result.outcome_counts()
+    assert counts["success"] == 3 and counts["fallen"] == 2 and counts["timeout"] == 1 and sum(counts.values()) == 10
+    scores, success = result.scored_outcomes()
+    assert scores.shape == (10,) and np.all(np.diff(scores) <= 0) and success.sum() == 3
+
+
+def test_only_the_deepest_top_k_is_simulated():
+    sim = StatusBySlot(np.zeros(10, int))
+    result = evaluate_sim({"a": scored(10)}, ["a"], sim, SimEvalConfig(top_k_percent=(10, 30)))
+    assert sim.calls == [("a", 3)]
+    np.testing.assert_allclose(result.mean_success(), [100.0, 100.0])
+    assert result.objects[0].n_ranked == 10
+
+
+def test_max_grasps_cut_and_missing_objects():
+    table = np.array([0, 1, 0, 1, 0, 1, 0, 1, 0, 1])
+    sim = StatusBySlot(table)
+    cfg = SimEvalConfig(max_grasps_per_object=4)
+    result = evaluate_sim({"a": scored(10)}, ["a", "b"], sim, cfg)
+    assert sim.calls == [("a", 4)]      # "b" has no predictions: never simulated
+    assert result.missing_predictions == ["b"]
+    per = {r["object_id"]: r for r in result.per_object()}
+    np.testing.assert_allclose(per["a"]["success"], [100.0, 50.0, 50.0, 50.0])
+    assert per["b"]["success"] == [0.0] * 4
+    np.testing.assert_allclose(result.mean_success(), [50.0, 25.0, 25.0, 25.0])
+
+
+def test_unknown_objects_and_bad_simulator_output():
+    sim = StatusBySlot(np.zeros(10, int))
+    with pytest.raises(InputError, match="unknown to the objects: x"):
+        evaluate_sim({"x": scored(3)}, ["a"], sim)
+
+    class Short(StatusBySlot):
+        def simulate(self, object_id, grasps):
+            return np.zeros(len(grasps) - 1, int)
+
+    with pytest.raises(GpnetError, match="returned 2 statuses for 3 grasps"):
+        evaluate_sim({"a": scored(3)}, ["a"], Short(np.zeros(3, int)))
+
+
+def test_gpnet_protocol_adapter_finds_meshes_and_passes_grasps(tmp_path):
+    (tmp_path / "obj1.obj").write_text("v 0 0 0\n")
+    (tmp_path / "obj2.stl").write_bytes(b"solid\n")
+    (tmp_path / "notes.md").write_text("x")
+    assert list_mesh_ids(tmp_path) == ["obj1", "obj2"]
+    assert find_mesh(tmp_path, "obj2").name == "obj2.stl"
+    seen = {}
+
+    class Results:  # the simulator may return a results object with .outcome
+        def __init__(self, n):
+            self.outcome = np.full(n, 5, np.int8)
+
+    def fake(mesh_path, grasps, config=None):
+        seen["mesh"], seen["n"] = mesh_path, len(grasps)
+        return Results(len(grasps))
+
+    sim = GpnetProtocolSimulator(tmp_path, simulate_fn=fake)
+    result = evaluate_sim({"obj1": scored(4)}, ["obj1"], sim)
+    assert seen == {"mesh": tmp_path / "obj1.obj", "n": 4}
+    assert result.outcome_counts()["fallen"] == 4
+    with pytest.raises(InputError, match="no mesh for object 'nope'"):
+        sim.simulate("nope", scored(1))
+    with pytest.raises(InputError, match="not a folder"):
+        list_mesh_ids(tmp_path / "absent")
+
+
+def test_bad_sim_config():
+    with pytest.raises(ConfigError, match="protocol"):
+        SimEvalConfig(protocol="mujoco")
+    with pytest.raises(ConfigError, match="max_grasps_per_object"):
+        SimEvalConfig(max_grasps_per_object=-1)
+
+
+def test_seed_protocol_adapter_passes_prepared_object_pose_and_gripper():
+    from gpnet.evaluate.simulation import SeedProtocolSimulator
+
+    seen = {}
+
+    class Results:
+        def __init__(self, n):
+            self.outcome = np.array([0, 6, 0][:n], np.int8)
+
+    def fake(prepared, pose, grasps, gripper, config, seed):
+        seen.update(prepared=prepared, pose=pose, n=len(grasps), gripper=gripper.name, seed=seed)
+        return Results(len(grasps))
+
+    pose = np.eye(4)
+    sim = SeedProtocolSimulator(lambda oid: (f"prepared:{oid}", pose), seed=7, simulate_fn=fake)
+    assert sim.status_names[6] == "dropped"
+    result = evaluate_sim({"a": scored(3)}, ["a"], sim)
+    assert seen == {"prepared": "prepared:a", "pose": pose, "n": 3, "gripper": "gpnet_box", "seed": 7}
+    assert result.outcome_counts()["dropped"] == 1
+    np.testing.assert_allclose(result.mean_success(), [100.0, 100.0, 50.0, 200 / 3])
