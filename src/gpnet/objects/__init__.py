@@ -1,0 +1,38 @@
+"""Object ingestion: any mesh -> a simulation-ready object folder.
+
+Pipeline (one module each): :mod:`~gpnet.objects.loading` (read, repair, reject),
+:mod:`~gpnet.objects.normalise` (the seed's size rule, the object frame),
+:mod:`~gpnet.objects.physics` (mass, COM, inertia), :mod:`~gpnet.objects.decompose`
+(convex collision parts, cached), :mod:`~gpnet.objects.urdf` (file writers) and the façade
+:mod:`~gpnet.objects.prepare`.  :mod:`~gpnet.objects.synth` generates the embedded default
+objects and :mod:`~gpnet.objects.bundled` writes them as the default set;
+:mod:`~gpnet.objects.pybullet_data` lists pybullet's own.
+
+Object frame: the normalised mesh with its axis-aligned bounding-box centre at the
+origin, axes of the source (see :mod:`gpnet.objects.prepare`).
+"""
+
+from gpnet.objects.loading import load_mesh
+from gpnet.objects.prepare import (
+    ObjectConfig,
+    PreparedObject,
+    PrepareResult,
+    load_prepared,
+    prepare_batch,
+    prepare_object,
+)
+from gpnet.objects.synth import CATEGORIES, SynthObject, synthesize, synthesize_objects
+
+__all__ = [
+    "CATEGORIES",
+    "ObjectConfig",
+    "PrepareResult",
+    "PreparedObject",
+    "load_mesh",
+    "load_prepared",
+    "prepare_batch",
+    "prepare_object",
+    "SynthObject",
+    "synthesize",
+    "synthesize_objects",
+]
