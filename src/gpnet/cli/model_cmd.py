@@ -1,5 +1,152 @@
-"""CLI commands (being written)."""
+"""``gpnet train`` and ``gpnet predict``: the Grasp Proposal Network's commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+_PRESETS = ("default", "compact", "tiny")
 
 
-def register(app):
-    """Add this stage's commands to ``app``."""
+def _model_config(preset: str):
+    from gpnet.errors import ConfigError
+    from gpnet.model.network import GPNetConfig
+
+    if preset not in _PRESETS:
+        raise ConfigError(f"--model must be one of {', '.join(_PRESETS)}, got {preset!r}")
+    return {"default": GPNetConfig, "compact": GPNetConfig.compact, "tiny": GPNetConfig.tiny}[preset]()
+
+
+def _parse_floats(text: str, n: int, name: str) -> list[float]:
+    from gpnet.errors import InputError
+
+    try:
+        values = [float(v) for v in text.replace(" ", ",").split(",") if v]
+    except ValueError:
+        values = []
+    if len(values) != n:
+        raise InputError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def _read_pose(path: Path):
+    import json
+
+    import numpy as np
+
+    from gpnet.errors import InputError
+
+    try:
+        pose = np.load(path) if path.suffix == ".npy" else np.asarray(json.loads(path.read_text()), dtype=float)
+    except Exception as exc:
+        raise InputError(f"--camera-pose {path}: unreadable ({type(exc).__name__})") from None
+    return pose
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``train`` and ``predict`` to ``app``."""
+
+    @app.command("train")
+    def train_cmd(
+        data: str = typer.Option(..., "--data", help="A folder of .npz training views (gpnet.model.batch), a gpnet "
+                                 "dataset folder, or synthetic:OBJECTS[:VIEWS[:SEED]] smoke data."),
+        out: Path = typer.Option(..., "--out", help="Run folder (config.json, metrics.csv, checkpoints/)."),
+        epochs: int = typer.Option(400, "--epochs", min=1, help="Total epochs (a resumed run continues to this)."),
+        device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Seed of initialisation, view order and sampling."),
+        resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from checkpoints/last.pt."),
+        model: str = typer.Option("default", "--model", help="Network size: default (the original), compact, tiny. "
+                                  "Ignored on --resume (the run's own config is used)."),
+        lr: float = typer.Option(1e-4, "--lr", help="Adam learning rate."),
+        weight_decay: float = typer.Option(1e-4, "--weight-decay", help="Adam weight decay."),
+        proposals: int = typer.Option(4000, "--proposals", min=1, help="Proposals sampled per view and step."),
+        grasps: int = typer.Option(2000, "--grasps", min=1, help="GT grasps sampled per view for the grasp classifier."),
+        val_fraction: float = typer.Option(0.2, "--val-fraction", help="Share of objects held out for validation."),
+        checkpoint_every: int = typer.Option(10, "--checkpoint-every", min=1, help="Keep epoch_NNNN.pt every N epochs."),
+        threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default)."),
+    ) -> None:
+        """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects.
+
+        Runs unchanged under `torchrun --nproc_per_node N` (DDP: gloo on CPU, NCCL on CUDA).
+        """
+        import torch
+
+        from gpnet.model.train import TrainConfig, train
+
+        if threads:
+            torch.set_num_threads(threads)
+        config = TrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay, proposals_per_view=proposals,
+                             grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every)
+        row = train(data, out, config, None if resume else _model_config(model), resume=resume, device=device,
+                    progress=True)
+        keys = ("epoch", "train_total", "val_total", "val_antipodal_accuracy", "val_grasp_accuracy")
+        typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
+                             for k in keys if k in row) + f"  -> {out}")
+
+    @app.command("predict")
+    def predict_cmd(
+        out: Path = typer.Option(..., "--out", help="Grasp file: .h5 (gpnet grasp sets) or .txt (GPNet pose text)."),
+        cloud: Optional[Path] = typer.Option(None, "--cloud", help="Point-cloud file (.npy, .npz, .ply, .txt/.xyz/.csv), "
+                                             "world frame, m."),
+        depth: Optional[Path] = typer.Option(None, "--depth", help="Depth image (.npy float m, or .png uint16 mm)."),
+        intrinsics: Optional[str] = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy in pixels (with --depth)."),
+        camera_pose: Optional[Path] = typer.Option(None, "--camera-pose", help="4x4 world<-camera (OpenCV axes), .npy "
+                                                   "or JSON (with --depth)."),
+        object_dir: Optional[Path] = typer.Option(None, "--object", help="A rendered object folder (`gpnet render`): "
+                                                  "uses its views/NNN/ (with --view)."),
+        view: int = typer.Option(0, "--view", min=0, help="View index inside --object."),
+        checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="Checkpoint (default: the shipped one)."),
+        object_id: Optional[str] = typer.Option(None, "--object-id", help="Id written with the grasps (default: input name)."),
+        nms: bool = typer.Option(True, "--nms/--no-nms", help="Non-maximum suppression (0.04 m and 60 degrees)."),
+        max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
+        device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
+        threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default; 1 is "
+                                    "fastest on a machine busy with other jobs)."),
+    ) -> None:
+        """Predict ranked grasps for one view and write them (best first)."""
+        import numpy as np
+        import torch
+
+        if threads:
+            torch.set_num_threads(threads)
+
+        from gpnet.errors import InputError
+        from gpnet.grasp import write_grasp_sets
+        from gpnet.model.inference import PredictConfig, predict
+
+        given = [n for n, v in (("--cloud", cloud), ("--depth", depth), ("--object", object_dir)) if v is not None]
+        if len(given) != 1:
+            raise InputError(f"pass exactly one of --cloud, --depth, --object (got {', '.join(given) or 'none'})")
+        if out.suffix.lower() not in (".h5", ".hdf5", ".txt"):
+            raise InputError(f"--out {out}: use a .h5 or .txt file name")
+        config = PredictConfig(nms=nms, max_grasps=max_grasps)
+        if cloud is not None:
+            grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
+            name = cloud.stem
+        elif depth is not None:
+            if intrinsics is None or camera_pose is None:
+                raise InputError("--depth needs --intrinsics and --camera-pose")
+            if depth.suffix.lower() == ".png":
+                from PIL import Image
+
+                image = np.asarray(Image.open(depth), dtype=np.float64) / 1000.0
+            else:
+                image = np.load(depth, allow_pickle=False)
+            grasps = predict(depth=image, intrinsics=_parse_floats(intrinsics, 4, "--intrinsics"),
+                             camera_pose=_read_pose(camera_pose), checkpoint=checkpoint, config=config, device=device)
+            name = depth.stem
+        else:
+            from gpnet.render.files import read_view
+            from gpnet.render.pointcloud import object_points
+
+            folder = object_dir / "views" / f"{view:03d}"
+            if not folder.is_dir():
+                raise InputError(f"--object {object_dir}: no view folder views/{view:03d}")
+            points = object_points(read_view(folder))
+            grasps = predict(points, checkpoint=checkpoint, config=config, device=device)
+            name = object_dir.name
+        write_grasp_sets(out, {object_id or name: grasps})
+        best = f", best score {grasps.scores[0]:.3f}" if len(grasps) else ""
+        typer.echo(f"{len(grasps)} grasps{best} -> {out}")

@@ -7,9 +7,17 @@ the points one view observed and onto the grid anchors:
   within ``contact_tolerance`` (0.0035 m) of an observed point; it is mapped to the point
   nearest to the closer of its two contacts.  That point is the grasp's observed contact
   ``p``.
+* **Contact-relative pitch.**  The regressed and classified cos θ is measured about the
+  closing axis pointing from the grasp's mapped contact to its centre,
+  ``X_pc = (c − contact)/|c − contact|`` (``pitch_basis`` of :mod:`gpnet.grasp` applied to
+  ``X_pc``): ``cos_pc = ±gt_cos``, negated where ``X_pc`` is the opposite of the canonical
+  ``X``.  The canonical ``X`` (``X_z >= 0``) flips for near-horizontal closing axes under
+  tiny perturbations, which would make the target's sign depend on noise; ``X_pc`` is
+  known from the proposal itself, so the target is continuous.  Inference decodes with the
+  same axis (:func:`gpnet.model.inference.predict_cloud`).
 * **Groups.**  Mapped grasps sharing ``p`` and their centre (the same contact pair, several
-  pitches) form a *group*; a group keeps the cos θ of up to ``max_pitches`` (9) of its
-  successful grasps, in GT order.
+  pitches) form a *group*; a group keeps the contact-relative cos θ of up to
+  ``max_pitches`` (9) of its successful grasps, in GT order.
 * **Antipodal labels.**  A (point, anchor) pair is positive if some group of that point has
   its centre within the anchor radius ``r`` (0.022·√3 m) of the anchor; its regression
   target is the nearest such group: the centre (offset target ``(a − c)/r``) and its
@@ -30,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from gpnet.config import StageConfig, require_positive
 from gpnet.errors import InputError
+from gpnet.grasp import closing_axes
 
 #: Centres closer than this (m) are the same centre (grasps of one contact pair share it exactly).
 _SAME_CENTRE = 1e-5
@@ -54,11 +63,12 @@ class ViewTargets:
 
     Mapped grasps (``M``):
         grasp_point ``(M,)`` int64 observed contact; grasp_index ``(M,)`` int64 into the GT;
-        grasp_centre ``(M, 3)`` float64 (m); grasp_cos ``(M,)``; grasp_success ``(M,)`` bool.
+        grasp_centre ``(M, 3)`` float64 (m); grasp_cos ``(M,)`` contact-relative cos θ;
+        grasp_success ``(M,)`` bool.
     Antipodal positives (``K`` (point, anchor) pairs, sorted by point then anchor):
         pos_point ``(K,)``, pos_anchor ``(K,)`` int64; pos_centre ``(K, 3)`` target centre (m);
         pos_offset ``(K, 3)`` = (anchor − centre) / r; pos_cos ``(K, max_pitches)`` successful
-        cos θ of the target group, padded with 0; pos_cos_mask ``(K, max_pitches)`` bool.
+        contact-relative cos θ of the target group, padded with 0; pos_cos_mask ``(K, max_pitches)`` bool.
     """
 
     grasp_point: np.ndarray
@@ -86,19 +96,32 @@ def _check(name, a, tail):
     return a
 
 
-def map_grasps_to_points(points, gt_contacts, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Observed contact of every GT grasp: ``point (G,)`` int64 (−1 where unmapped) and
-    ``distance (G,)`` (m) from the closer contact to it."""
+def map_grasps_to_points(points, gt_contacts, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Observed contact of every GT grasp: ``point (G,)`` int64 (−1 where unmapped),
+    ``distance (G,)`` (m) from the closer contact to it, and ``which (G,)`` (0: c1, 1: c2)."""
     pts = _check("points", points, (3,))
     contacts = _check("gt_contacts", gt_contacts, (2, 3))
     if contacts.shape[0] == 0 or pts.shape[0] == 0:
-        return np.full(contacts.shape[0], -1, dtype=np.int64), np.full(contacts.shape[0], np.inf)
+        g = contacts.shape[0]
+        return np.full(g, -1, dtype=np.int64), np.full(g, np.inf), np.zeros(g, dtype=np.int64)
     d, i = cKDTree(pts).query(contacts.reshape(-1, 3))
     d, i = d.reshape(-1, 2), i.reshape(-1, 2)
     closer = np.argmin(d, axis=1)  # ties: c1
     rows = np.arange(len(d))
     dist, point = d[rows, closer], i[rows, closer].astype(np.int64)
-    return np.where(dist <= tolerance, point, -1), dist
+    return np.where(dist <= tolerance, point, -1), dist, closer.astype(np.int64)
+
+
+def contact_relative_cos(gt_contacts, gt_centres, gt_cos, which) -> np.ndarray:
+    """``cos θ`` about the axis from contact ``which`` (0/1) to the centre (module docstring)."""
+    contacts = np.asarray(gt_contacts, dtype=np.float64)
+    centres = np.asarray(gt_centres, dtype=np.float64)
+    if len(contacts) == 0:
+        return np.zeros(0)
+    canonical, _ = closing_axes(contacts[:, 0], contacts[:, 1])
+    towards = centres - contacts[np.arange(len(contacts)), which]
+    sign = np.where((towards * canonical).sum(-1) < 0, -1.0, 1.0)
+    return sign * np.asarray(gt_cos, dtype=np.float64)
 
 
 def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
@@ -119,9 +142,10 @@ def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
     success = np.asarray(gt_success, dtype=bool).reshape(-1)
     if not (len(cos) == len(success) == len(centres) == len(np.asarray(gt_contacts))):
         raise InputError("view_targets: gt_contacts, gt_centres, gt_cos and gt_success must have the same length")
-    point, _ = map_grasps_to_points(pts, gt_contacts, config.contact_tolerance)
+    point, _, which = map_grasps_to_points(pts, gt_contacts, config.contact_tolerance)
     mapped = np.nonzero(point >= 0)[0]
-    gp, gc, gcos, gsucc = point[mapped], centres[mapped], cos[mapped], success[mapped]
+    gp, gc, gsucc = point[mapped], centres[mapped], success[mapped]
+    gcos = contact_relative_cos(np.asarray(gt_contacts)[mapped], gc, cos[mapped], which[mapped])
 
     # groups: same observed point and (numerically) the same centre
     key = np.column_stack([gp.astype(np.float64), np.round(gc / _SAME_CENTRE)])

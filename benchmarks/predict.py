@@ -1,0 +1,88 @@
+"""Seconds to produce and score 10,000 grasp proposals from one view, and peak memory.
+
+The setting of the seed's table 1 (GPNet: about 2.0 s per object on a GPU).  One synthetic
+view (:mod:`gpnet.model.synthetic`, a box, ``--points`` observed points) goes through a
+randomly initialised network (the timing does not depend on the weights): every one of the
+``--proposals`` (point, anchor) proposals is scored by the antipodal head, regressed, and
+then scored by the grasp classifier (thresholds off, so all 10,000 reach every head: the
+worst case).  Stages:
+
+* ``backbone``  — PointNet++ features of every point;
+* ``proposals`` — (point, anchor) pairs within 0.075 m, disc neighbourhoods, antipodal score
+  and centre / cos θ regression;
+* ``scoring``   — decoding, neighbourhoods around (contact, predicted centre), the grasp
+  classifier, and the ranked :class:`gpnet.grasp.Grasps`.
+
+Wall-clock times are medians over ``--repeats`` runs after a warm-up; the process CPU time
+is printed too (with ``--threads 1`` it estimates the wall time of an unloaded machine).
+
+Peak memory: the process's peak resident set (CPU; it includes Python and torch, ~0.3 GB)
+and, on CUDA, ``torch.cuda.max_memory_allocated``.
+
+    python benchmarks/predict.py [--config default|compact|tiny] [--points 3000] [--threads 1] [--device cuda]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import time
+
+import torch
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="default", choices=("default", "compact", "tiny"))
+    ap.add_argument("--points", type=int, default=3000, help="observed points in the view")
+    ap.add_argument("--proposals", type=int, default=10000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads (default 1; 0: torch's default. On a 2-core machine shared with other "
+                         "jobs two threads were 3-4x slower than one)")
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+
+    from gpnet.model.inference import PredictConfig, predict_cloud
+    from gpnet.model.network import GPNet, GPNetConfig, count_parameters, prepare_cloud
+    from gpnet.model.synthetic import synthetic_view
+
+    config = {"default": GPNetConfig, "compact": GPNetConfig.compact, "tiny": GPNetConfig.tiny}[args.config]()
+    torch.manual_seed(0)
+    model = GPNet(config).to(args.device).eval()
+    view = synthetic_view(2, num_points=args.points, shape="box")
+    x = prepare_cloud(view["points"], config)
+    everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False,
+                               max_proposals=args.proposals)
+    if args.device.startswith("cuda"):
+        torch.cuda.reset_peak_memory_stats()
+    runs = []
+    for i in range(args.repeats + 1):
+        t = {}
+        start, cpu = time.perf_counter(), time.process_time()
+        grasps = predict_cloud(model, x, everything, t)
+        t["total"] = time.perf_counter() - start
+        t["cpu"] = time.process_time() - cpu
+        if i:  # the first run warms up caches and allocators
+            runs.append(t)
+    med = {k: statistics.median(r[k] for r in runs) for k in ("backbone", "proposals", "scoring", "total", "cpu")}
+    rss_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    print(f"config {args.config} ({count_parameters(model) / 1e6:.2f} M parameters), device {args.device}, "
+          f"torch threads {torch.get_num_threads()}")
+    print(f"view: {x.shape[0]} points; proposals {runs[0]['num_proposals']}, "
+          f"scored by the grasp classifier {runs[0]['num_scored']}, grasps out {len(grasps)}")
+    print(f"median of {args.repeats}:  backbone {med['backbone']:.3f} s  proposals {med['proposals']:.3f} s  "
+          f"scoring {med['scoring']:.3f} s  total {med['total']:.3f} s  "
+          f"({med['total'] / 1.0:.2f}x the 1.0 s CPU target; GPNet paper: ~2.0 s on a GPU)")
+    print(f"min total {min(r['total'] for r in runs):.3f} s; process CPU time per run {med['cpu']:.3f} s "
+          f"(on a machine shared with other jobs this is the better estimate of the unloaded wall time with "
+          f"one thread); peak RSS {rss_gb:.2f} GB (target <= 2 GB)")
+    if args.device.startswith("cuda"):
+        print(f"peak CUDA memory allocated {torch.cuda.max_memory_allocated() / 2 ** 30:.2f} GB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,270 @@
+"""Grasp-trial throughput of the simulation protocols, and agreement with GPNet's simulator.
+
+    python benchmarks/sim.py [--shared ../shared] [--stride 4] [--protocol gpnet]
+
+GPNet protocol (:func:`bench_gpnet`): the reference set of ``shared/reference/`` (2,400
+grasps on 40 objects, the original simulator's statuses; ``--stride k`` takes every k-th
+grasp) is run in one process (one core) twice:
+
+* ``fresh``: a new world per grasp, as the original simulator does (its own procedure, so
+  the same-machine baseline);
+* ``reuse``: gpnet's default, one world per object (plane and object loaded once).
+
+It prints trials/s per core for both, the ratio to the original's published 22.4 trials/s
+per core (2-vCPU Xeon, unloaded) and to the same-machine fresh baseline, and the
+agreement with the original's statuses as a confusion table.
+
+Seed protocol (:func:`bench_seed`): trials/s per core (one process, one reused world per
+scene) on a fixed synthetic set (a box, a bar, a slab and a cylinder, with grasps built
+like the reference set's: c1 on the surface, c2 along the inward normal) and on the first
+``--seed-objects`` reference objects (every ``--seed-stride``-th grasp; contacts unknown,
+so no contact comparison), with the outcome counts and physics steps per trial.
+
+Each protocol has its own ``bench_<protocol>`` function returning a dict of figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+ORIGINAL_TRIALS_PER_S = 22.4  # shared/reference/README.md, one process
+STATUS_NAMES = {0: "success", 1: "ground", 2: "object", 3: "untouched", 4: "incorrect", 5: "fallen", 6: "timeout"}
+
+
+def load_reference(shared: Path, stride: int) -> list[dict]:
+    with open(shared / "reference" / "gpnet-sim-outcomes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return rows[::stride]
+
+
+def _grouped(rows: list[dict]) -> dict[str, list[int]]:
+    groups: dict[str, list[int]] = {}
+    for i, r in enumerate(rows):
+        groups.setdefault(r["object_id"], []).append(i)
+    return groups
+
+
+def run_reference_rows(shared: Path, rows: list[dict], config) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Our statuses for ``rows`` (through :func:`gpnet.sim.simulate_gpnet`, per object),
+    each trial's CPU seconds (world construction included), the total CPU and wall time (s).
+
+    CPU time (``time.process_time``) is what "per core" means on a shared, loaded machine."""
+    from gpnet.grasp import CentreConvention, Grasps
+    from gpnet.sim import load_gpnet_object, simulate_gpnet
+
+    statuses = np.zeros(len(rows), np.int8)
+    seconds = np.zeros(len(rows))
+    start, cpu_start = time.perf_counter(), time.process_time()
+    for object_id, idx in _grouped(rows).items():
+        values = np.array([[float(rows[i][k]) for k in ("x", "y", "z", "qw", "qx", "qy", "qz")] for i in idx])
+        grasps = Grasps.from_centre_quaternion(values[:, :3], values[:, 3:], convention=CentreConvention.SIMULATOR)
+        mesh = shared / "objects" / "gpnet-train" / f"{object_id}.obj"
+        t0 = time.process_time()
+        # the original reads prepared URDFs: the object's numbers are computed once per object
+        obj = load_gpnet_object(mesh, config.mass_per_volume)
+        stamps = [time.process_time()]
+        result = simulate_gpnet(mesh, grasps, config, progress=lambda k: stamps.append(time.process_time()),
+                                gpnet_object=obj)
+        statuses[idx] = result.status
+        seconds[idx] = np.diff(stamps) + (stamps[0] - t0) / len(idx)
+    return statuses, seconds, time.process_time() - cpu_start, time.perf_counter() - start
+
+
+def per_status_times(statuses: np.ndarray, seconds: np.ndarray) -> str:
+    lines = ["status (ours)   n  CPU ms/trial  trials/s/core"]
+    for code in sorted(set(statuses.tolist())):
+        sel = statuses == code
+        mean = float(seconds[sel].mean())
+        lines.append(f"{STATUS_NAMES[code]:>13} {sel.sum():4d} {mean * 1e3:12.1f} {1.0 / max(mean, 1e-9):14.1f}")
+    return "\n".join(lines)
+
+
+def confusion_table(reference: np.ndarray, ours: np.ndarray) -> str:
+    codes = sorted(set(reference.tolist()) | set(ours.tolist()))
+    head = "original \\ ours " + "".join(f"{STATUS_NAMES[c]:>10}" for c in codes) + "   same status"
+    lines = [head]
+    for a in sorted(set(reference.tolist())):
+        sel = reference == a
+        cells = "".join(f"{int(np.sum(ours[sel] == b)):>10}" for b in codes)
+        lines.append(f"{STATUS_NAMES[a]:>15} {cells}   {np.mean(ours[sel] == a) * 100:6.1f} %")
+    return "\n".join(lines)
+
+
+def bench_gpnet(shared: Path, stride: int = 4, modes=("reuse", "fresh")) -> dict:
+    """Trials/s per core of the GPNet protocol on the reference set, and its agreement."""
+    from gpnet.sim import GpnetProtocolConfig
+
+    rows = load_reference(shared, stride)
+    reference = np.array([int(r["status"]) for r in rows])
+    figures: dict = {"trials": len(rows)}
+    for mode in modes:
+        config = GpnetProtocolConfig(reuse_world=(mode == "reuse"))
+        ours, per_trial, seconds, wall = run_reference_rows(shared, rows, config)
+        rate = len(rows) / seconds
+        same_success = float(np.mean((ours == 0) == (reference == 0)))
+        same_status = float(np.mean(ours == reference))
+        figures[mode] = {"trials_per_s": rate, "cpu_seconds": seconds, "wall_seconds": wall, "same_success": same_success,
+                         "same_status": same_status, "ratio_to_original": rate / ORIGINAL_TRIALS_PER_S}
+        print(f"\n[gpnet protocol, {mode} worlds] {len(rows)} grasps in {seconds:.1f} CPU s (wall {wall:.1f} s): "
+              f"{rate:.1f} trials/s/core "
+              f"({rate / ORIGINAL_TRIALS_PER_S:.2f}x the original's {ORIGINAL_TRIALS_PER_S}/s)")
+        print(f"same success/failure as the original: {same_success * 100:.2f} %, same status {same_status * 100:.2f} %")
+        print(confusion_table(reference, ours))
+        print(per_status_times(ours, per_trial))
+    if "reuse" in figures and "fresh" in figures:
+        ratio = figures["reuse"]["trials_per_s"] / figures["fresh"]["trials_per_s"]
+        figures["reuse_over_fresh"] = ratio
+        print(f"\nreuse / fresh on this machine: {ratio:.2f}x")
+    return figures
+
+
+# --------------------------------------------------------------------- seed protocol
+SEED_OBJECTS = {  # the fixed synthetic set: name -> box extents (m) or ("cylinder", radius, height)
+    "box": (0.05, 0.05, 0.08),
+    "bar": (0.20, 0.04, 0.04),
+    "slab": (0.12, 0.07, 0.03),
+    "cylinder": ("cylinder", 0.03, 0.10),
+}
+
+
+def _seed_object(kind, folder: Path, name: str):
+    """A prepared synthetic object of the fixed set (sizes as given, density 400 kg/m³)."""
+    import warnings
+
+    import trimesh
+
+    from gpnet.objects import ObjectConfig, prepare_object
+    from gpnet.objects.normalise import NormalisationWarning
+
+    mesh = (trimesh.creation.cylinder(radius=kind[1], height=kind[2], sections=32) if kind[0] == "cylinder"
+            else trimesh.creation.box(extents=kind))
+    config = ObjectConfig(density=400.0, scale_policy="none", decomposition="none")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NormalisationWarning)
+        return prepare_object(mesh, folder, config, object_id=name, force=True)
+
+
+def antipodal_grasps(mesh, scene_pose: np.ndarray, n: int, rng: np.random.Generator):
+    """``n`` grasps on a posed mesh, built like the reference set's: c1 area-uniform on the
+    surface, c2 where the ray along the inward normal leaves the mesh, width in 5–80 mm,
+    the midpoint at least 30 mm above the table, pitch uniform in [π/3, 2π/3] (world
+    frame, MIDPOINT centres)."""
+    from gpnet.grasp import Grasps
+
+    posed = mesh.copy()
+    posed.apply_transform(scene_pose)
+    points, faces = posed.sample(50 * n, return_index=True, seed=int(rng.integers(2**31)))
+    inward = -posed.face_normals[faces]
+    exits, rays, _ = posed.ray.intersects_location(points + 1e-5 * inward, inward, multiple_hits=False)
+    c1, c2 = points[rays], exits
+    width = np.linalg.norm(c2 - c1, axis=1)
+    keep = (width > 0.005) & (width < 0.08) & (0.5 * (c1[:, 2] + c2[:, 2]) > 0.03)
+    c1, c2 = c1[keep][:n], c2[keep][:n]
+    return Grasps.from_contacts(c1, c2, rng.uniform(np.pi / 3, 2 * np.pi / 3, len(c1)))
+
+
+def _reference_seed_sets(shared: Path, folder: Path, max_objects: int, stride: int):
+    """(prepared object, scene pose, grasps) for ``max_objects`` reference objects evenly
+    spread over the id order: GPNet meshes as they are (metres, standing on z = 0), each
+    ``stride``-th grasp, contacts and widths unknown."""
+    import warnings
+
+    from gpnet.grasp import CentreConvention, Grasps
+    from gpnet.objects import ObjectConfig, prepare_object
+    from gpnet.objects.normalise import NormalisationWarning
+
+    rows = load_reference(shared, 1)
+    groups = _grouped(rows)
+    chosen = list(groups)[:: max(1, len(groups) // max(max_objects, 1))][:max_objects]
+    sets = []
+    for object_id in chosen:
+        idx = groups[object_id][::stride]
+        values = np.array([[float(rows[i][k]) for k in ("x", "y", "z", "qw", "qx", "qy", "qz")] for i in idx])
+        grasps = Grasps.from_centre_quaternion(values[:, :3], values[:, 3:], convention=CentreConvention.SIMULATOR)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NormalisationWarning)
+            prepared = prepare_object(shared / "objects" / "gpnet-train" / f"{object_id}.obj", folder,
+                                      ObjectConfig(scale_policy="none"), object_id=object_id)
+        scene_pose = np.linalg.inv(np.asarray(prepared.metadata["source_to_object"], dtype=np.float64))
+        sets.append((prepared, scene_pose, grasps, np.array([int(rows[i]["status"]) for i in idx])))
+    return sets
+
+
+def seed_vs_original_table(original: np.ndarray, outcome: np.ndarray) -> str:
+    """Counts of seed-protocol outcomes (columns) per original GPNet status (rows)."""
+    from gpnet.sim import Outcome
+
+    present = [o for o in Outcome if np.any(outcome == o)]
+    lines = ["original \\ seed " + "".join(f"{o.label:>17}" for o in present)]
+    for status in sorted(set(original.tolist())):
+        sel = original == status
+        lines.append(f"{STATUS_NAMES[status]:>15}  " + "".join(f"{int(np.sum(outcome[sel] == o)):>17}" for o in present))
+    return "\n".join(lines)
+
+
+def bench_seed(shared: Path | None = None, grasps_per_object: int = 12, reference_objects: int = 4,
+               reference_stride: int = 6) -> dict:
+    """Trials/s per core of the seed protocol (one process, one reused world per scene) on
+    the fixed synthetic set and, when ``shared`` is there, on part of the reference set."""
+    import tempfile
+
+    from gpnet.gripper import load_gripper
+    from gpnet.sim import SeedTrialConfig, TrialResults, simulate_seed
+
+    gripper, config = load_gripper("gpnet_box"), SeedTrialConfig()
+    figures: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        rng = np.random.default_rng(2024)
+        scenes = []
+        for name, kind in SEED_OBJECTS.items():
+            prepared = _seed_object(kind, Path(tmp), name)
+            pose = np.eye(4)
+            pose[2, 3] = -prepared.mesh.bounds[0, 2]
+            scenes.append((prepared, pose, antipodal_grasps(prepared.mesh, pose, grasps_per_object, rng)))
+        sets = {"synthetic": scenes}
+        if shared is not None and (shared / "reference" / "gpnet-sim-outcomes.csv").is_file():
+            sets["reference"] = _reference_seed_sets(shared, Path(tmp), reference_objects, reference_stride)
+        for set_name, scenes in sets.items():
+            start, cpu_start = time.perf_counter(), time.process_time()
+            results = TrialResults.concatenate([simulate_seed(scene[0], scene[1], scene[2], gripper, config, seed=0)
+                                                for scene in scenes])
+            seconds, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+            n, steps = len(results), int(results.steps.sum())
+            figures[set_name] = {"trials": n, "seconds": seconds, "cpu_seconds": cpu, "trials_per_s": n / seconds,
+                                 "trials_per_cpu_s": n / cpu, "mean_steps": steps / max(n, 1),
+                                 "outcomes": results.counts()}
+            # per core = per CPU-second of this single-threaded process: wall time on a loaded
+            # machine also counts the other jobs' share of the core
+            print(f"\n[seed protocol, {set_name} set] {n} trials on {len(scenes)} objects: "
+                  f"{n / cpu:.2f} trials/s per core (CPU time {cpu:.1f} s; wall {seconds:.1f} s, {n / seconds:.2f}/s), "
+                  f"{steps / max(n, 1):.0f} steps/trial, {steps / cpu:.0f} steps per CPU-second")
+            print("outcomes: " + ", ".join(f"{k} {v}" for k, v in results.counts().items() if v))
+            if set_name == "reference":  # not the same test, but the pre-checks should agree
+                original = np.concatenate([scene[3] for scene in scenes])
+                print(seed_vs_original_table(original, results.outcome))
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[2] / "shared")
+    parser.add_argument("--stride", type=int, default=4, help="use every k-th reference grasp (1 = all 2,400)")
+    parser.add_argument("--protocol", choices=["gpnet", "seed", "all"], default="all")
+    parser.add_argument("--modes", default="reuse,fresh", help="gpnet: comma-separated reuse,fresh")
+    parser.add_argument("--seed-grasps", type=int, default=12, help="seed: grasps per synthetic object")
+    parser.add_argument("--seed-objects", type=int, default=4, help="seed: reference objects (0 = none)")
+    parser.add_argument("--seed-stride", type=int, default=6, help="seed: every k-th grasp of a reference object")
+    args = parser.parse_args()
+    if args.protocol in ("gpnet", "all"):
+        bench_gpnet(args.shared, args.stride, tuple(args.modes.split(",")))
+    if args.protocol in ("seed", "all"):
+        bench_seed(args.shared if args.shared.is_dir() else None, args.seed_grasps, args.seed_objects, args.seed_stride)
+
+
+if __name__ == "__main__":
+    main()

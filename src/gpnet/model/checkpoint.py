@@ -1,0 +1,102 @@
+"""GPNet checkpoints: one ``torch.save`` file holding a versioned, plain-data dict.
+
+Layout (format version :data:`FORMAT_VERSION`)::
+
+    {"format": "gpnet-checkpoint", "format_version": 1, "gpnet_version": str,
+     "model_config": GPNetConfig.to_dict(), "model_state": state_dict,
+     "train_state": {...} or None   # optimizer state, epoch, step, metrics history, configs
+     "metadata": {...}}             # free-form: validation numbers, data description
+
+Only tensors, numbers, strings, lists and dicts are stored, so the file loads with
+``torch.load(weights_only=True)`` (no pickled code runs).  Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from gpnet import __version__
+from gpnet.errors import FileFormatError
+from gpnet.io.atomic import atomic_path
+
+FORMAT = "gpnet-checkpoint"
+FORMAT_VERSION = 1
+
+
+def _plain(value):
+    """Numpy scalars/arrays inside metadata become Python numbers/lists (weights_only-safe)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def save_checkpoint(path: str | os.PathLike, model, train_state: dict | None = None,
+                    metadata: dict | None = None) -> None:
+    """Write ``model`` (a :class:`GPNet`, possibly DDP-wrapped) and optional state atomically."""
+    module = getattr(model, "module", model)
+    payload = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "gpnet_version": __version__,
+        "model_config": module.config.to_dict(),
+        "model_state": {k: v.detach().cpu() for k, v in module.state_dict().items()},
+        "train_state": _train_state_plain(train_state),
+        "metadata": _plain(metadata or {}),
+    }
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def _train_state_plain(state):
+    if state is None:
+        return None
+    return {k: (v if k == "optimizer" else _plain(v)) for k, v in state.items()}
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """Read and check a checkpoint file (on the CPU).
+
+    Raises:
+        FileFormatError: missing, unreadable, not a gpnet checkpoint, or another format version.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such checkpoint file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise FileFormatError(f"{path}: not a readable checkpoint ({type(exc).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise FileFormatError(f"{path}: not a gpnet checkpoint")
+    version = payload.get("format_version")
+    if version != FORMAT_VERSION:
+        raise FileFormatError(f"{path}: checkpoint format version {version}, this gpnet "
+                              f"({__version__}) reads version {FORMAT_VERSION}")
+    for key in ("model_config", "model_state"):
+        if key not in payload:
+            raise FileFormatError(f"{path}: checkpoint lacks {key!r}")
+    return payload
+
+
+def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu"):
+    """A :class:`GPNet` in eval mode with the checkpoint's config and weights."""
+    from gpnet.model.network import GPNet, GPNetConfig
+
+    payload = payload_or_path if isinstance(payload_or_path, dict) else load_checkpoint(payload_or_path)
+    model = GPNet(GPNetConfig.from_dict(payload["model_config"]))
+    try:
+        model.load_state_dict(payload["model_state"])
+    except RuntimeError as exc:
+        raise FileFormatError(f"checkpoint weights do not match its config ({str(exc).splitlines()[0]})") from None
+    return model.to(device).eval()

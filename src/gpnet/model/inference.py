@@ -1,0 +1,288 @@
+"""Inference: ranked grasps from one view (method §3), and the checkpoint it uses.
+
+``predict`` takes exactly one of: an object cloud ``points`` (P, 3) in the world frame
+(m, +Z up, table at z = 0); a metric ``depth`` image with ``intrinsics`` and the
+``camera_pose`` (world ← camera, OpenCV axes: +X right, +Y down, +Z forward); or a
+``cloud`` file (``.npy``, ``.npz`` with ``points``, ``.ply``, or text ``.txt/.xyz/.csv``).
+Table points (z <= 0.002) and points outside the 0.22 m workspace are dropped.
+
+Pipeline (timed per stage in ``timings`` when a dict is passed):
+
+1. ``backbone``: per-point features.
+2. ``proposals``: every (point, anchor) pair closer than 0.075 m (a seeded random subset of
+   ``max_proposals`` = 10,000 when there are more), antipodal score, regressed centre and cos θ.
+3. ``scoring``: keep antipodal > 0.5, decode the grasp (contact ``p``, centre ``c``: the
+   other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
+   :func:`decode_grasps`), drop widths >= 0.085 m, score with the grasp classifier, keep
+   score >= 0.5, sort by score.
+4. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
+   orientation is within 60° (symmetric distance of :mod:`gpnet.grasp`) of a better one.
+
+The result is a :class:`gpnet.grasp.Grasps` (MIDPOINT centres, canonical frames) with
+``scores`` = grasp-classifier probability, best first.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.errors import FileFormatError, GpnetError, InputError
+from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
+from gpnet.model.checkpoint import load_checkpoint, model_from_checkpoint
+from gpnet.model.network import GPNet, prepare_cloud
+from gpnet.model.proposals import proposal_pairs
+
+#: Where a shipped checkpoint lives inside the package.
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_default.pt"
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictConfig(StageConfig):
+    """Inference thresholds (method §3 defaults); lengths in metres, angle in degrees."""
+
+    antipodal_threshold: float = 0.5
+    score_threshold: float = 0.5
+    max_width: float = 0.085
+    max_proposals: int = 10000
+    nms: bool = True
+    nms_distance: float = 0.04
+    nms_angle_deg: float = 60.0
+    max_grasps: int = 0          # 0: keep all
+    seed: int = 0                # cloud subsampling and proposal subset
+
+    def validate(self) -> None:
+        owner = "PredictConfig"
+        require(0.0 <= self.antipodal_threshold <= 1.0, owner, "antipodal_threshold must be in [0, 1]")
+        require(0.0 <= self.score_threshold <= 1.0, owner, "score_threshold must be in [0, 1]")
+        require_positive(owner, max_width=self.max_width, max_proposals=self.max_proposals)
+        require_non_negative(owner, nms_distance=self.nms_distance, nms_angle_deg=self.nms_angle_deg,
+                             max_grasps=self.max_grasps)
+
+
+# ---------------------------------------------------------------------------- inputs
+def points_from_depth(depth, intrinsics, camera_pose) -> np.ndarray:
+    """World-frame points ``(P, 3)`` of the valid (finite, > 0) pixels of a metric depth image.
+
+    Args:
+        depth: ``(H, W)`` depth along the camera's +Z (m); 0 or non-finite = no return.
+        intrinsics: ``(fx, fy, cx, cy)`` in pixels or a ``(3, 3)`` matrix.
+        camera_pose: ``(4, 4)`` world ← camera (OpenCV axes).
+    """
+    d = np.asarray(depth, dtype=np.float64)
+    if d.ndim != 2 or d.size == 0:
+        raise InputError(f"depth: expected an (H, W) image, got shape {d.shape}")
+    k = np.asarray(intrinsics, dtype=np.float64)
+    if k.shape == (3, 3):
+        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+    elif k.shape == (4,):
+        fx, fy, cx, cy = k
+    else:
+        raise InputError(f"intrinsics: expected (fx, fy, cx, cy) or a (3, 3) matrix, got shape {k.shape}")
+    if not (np.isfinite([fx, fy, cx, cy]).all() and fx > 0 and fy > 0):
+        raise InputError("intrinsics: fx and fy must be positive and finite")
+    pose = np.asarray(camera_pose, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.isfinite(pose).all():
+        raise InputError(f"camera_pose: expected a finite (4, 4) world <- camera matrix, got shape {pose.shape}")
+    v, u = np.nonzero(np.isfinite(d) & (d > 0))
+    z = d[v, u]
+    cam = np.stack([(u - cx) / fx * z, (v - cy) / fy * z, z], -1)  # pixel (u, v) centres at integers
+    return cam @ pose[:3, :3].T + pose[:3, 3]
+
+
+def read_cloud(path: str | os.PathLike) -> np.ndarray:
+    """``(P, 3)`` float64 points from a cloud file (see the module docstring for formats)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such point-cloud file")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            arr = np.load(path, allow_pickle=False)
+        elif suffix == ".npz":
+            with np.load(path, allow_pickle=False) as f:
+                if "points" in f.files:
+                    arr = f["points"]
+                elif len(f.files) == 1:
+                    arr = f[f.files[0]]
+                else:
+                    raise FileFormatError(f"{path}: .npz has no 'points' array")
+        elif suffix == ".ply":
+            import trimesh
+
+            arr = np.asarray(trimesh.load(path, process=False).vertices)
+        elif suffix in (".txt", ".xyz", ".csv", ".pts"):
+            text = path.read_text()
+            arr = np.loadtxt(path, delimiter="," if "," in text.split("\n", 1)[0] else None, ndmin=2)
+        else:
+            raise FileFormatError(f"{path}: unknown point-cloud format {suffix!r} (.npy, .npz, .ply, .txt, .xyz, .csv)")
+    except FileFormatError:
+        raise
+    except Exception as exc:
+        raise FileFormatError(f"{path}: unreadable point cloud ({type(exc).__name__}: {exc})") from None
+    arr = np.asarray(arr)
+    if arr.ndim != 2 or arr.shape[1] < 3:
+        raise FileFormatError(f"{path}: expected (P, 3) points, got shape {arr.shape}")
+    return arr[:, :3].astype(np.float64)
+
+
+# ---------------------------------------------------------------------------- checkpoint
+_MODEL_CACHE: dict[tuple, GPNet] = {}
+
+
+def load_model(checkpoint: str | os.PathLike | None = None, device: str = "cpu") -> GPNet:
+    """The network of a checkpoint (default: the shipped one), cached per (path, mtime, device)."""
+    try:
+        kind = torch.device(device).type
+    except RuntimeError:
+        raise InputError(f"device {device!r}: expected cpu, cuda or cuda:N") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise InputError(f"device {device!r}: CUDA is not available")
+    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    if checkpoint is None and not path.is_file():
+        raise GpnetError("this gpnet install has no shipped checkpoint yet; pass a checkpoint "
+                         "(train one with `gpnet train`)")
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such checkpoint file")
+    key = (str(path.resolve()), path.stat().st_mtime_ns, str(device))
+    if key not in _MODEL_CACHE:
+        _MODEL_CACHE.clear()
+        _MODEL_CACHE[key] = model_from_checkpoint(load_checkpoint(path), device)
+    return _MODEL_CACHE[key]
+
+
+# ---------------------------------------------------------------------------- NMS
+def nms(grasps: Grasps, distance: float = 0.04, angle: float = math.pi / 3) -> np.ndarray:
+    """Indices (best first) of the grasps kept by greedy NMS on score.
+
+    A grasp is suppressed when a better kept one has its centre within ``distance`` (m) AND
+    its orientation within ``angle`` (rad, symmetric distance of :mod:`gpnet.grasp`).  Each
+    kept grasp is compared with all worse ones at once (one vectorised step per kept grasp).
+    """
+    n = len(grasps)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    keys = np.where(np.isnan(grasps.scores), -np.inf, grasps.scores)
+    order = np.argsort(-keys, kind="stable")
+    centres, rots = grasps.centres[order], grasps.rotations[order]
+    alive = np.ones(n, dtype=bool)
+    keep = []
+    for i in range(n):
+        if not alive[i]:
+            continue
+        keep.append(i)
+        rest = np.nonzero(alive[i + 1:])[0] + i + 1
+        if not len(rest):
+            break
+        near = rest[centre_distance(np.broadcast_to(centres[i], (len(rest), 3)), centres[rest]) < distance]
+        if len(near):
+            ang = rotation_distance(np.broadcast_to(rots[i], (len(near), 3, 3)), rots[near])
+            alive[near[ang < angle]] = False
+    return order[np.asarray(keep, dtype=np.int64)]
+
+
+# ---------------------------------------------------------------------------- predict
+def decode_grasps(contacts, centres, cos, scores) -> Grasps:
+    """Grasps from contacts ``p (N, 3)``, centres ``c (N, 3)`` (m) and the contact-relative
+    cos θ ``(N,)`` (about ``X_pc = (c − p)/|c − p|``, see :mod:`gpnet.data.labels`).
+
+    The frame is built about ``X_pc`` by :func:`gpnet.grasp.rotations_from_axis_pitch` (the
+    pitch ``arccos(cos θ) ∈ [0, π]``: approach from above) and then replaced by its
+    canonical twin; contacts are ``(p, 2c − p)``.
+    """
+    p = np.asarray(contacts, dtype=np.float64).reshape(-1, 3)
+    c = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0:
+        return Grasps.empty()
+    axis = c - p
+    rotations = canonical_rotations(rotations_from_axis_pitch(axis, np.arccos(np.clip(cos, -1.0, 1.0))))
+    return Grasps(c, rotations, 2.0 * np.linalg.norm(axis, axis=1), np.stack([p, 2.0 * c - p], 1),
+                  scores=np.asarray(scores, dtype=np.float64))
+
+
+def _sync(device) -> None:
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize()
+
+
+@torch.no_grad()
+def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | None = None,
+                  timings: dict | None = None) -> Grasps:
+    """Ranked grasps of a prepared cloud ``(P, 3)`` (output of :func:`prepare_cloud`)."""
+    config = config or PredictConfig()
+    timings = {} if timings is None else timings
+    model.eval()
+    dev = next(model.parameters()).device
+    x = points.to(dev)
+    mc = model.config
+    t0 = time.perf_counter()
+    features = model.point_features(x)
+    _sync(dev)
+    t1 = time.perf_counter()
+    anchors = model.anchors(x)
+    pi, ai = proposal_pairs(x, anchors, torch.arange(x.shape[0], device=dev), mc.pair_radius)
+    if pi.shape[0] > config.max_proposals:
+        g = torch.Generator().manual_seed(config.seed)
+        pick = torch.sort(torch.randperm(pi.shape[0], generator=g)[:config.max_proposals]).values.to(dev)
+        pi, ai = pi[pick], ai[pick]
+    timings["num_proposals"] = int(pi.shape[0])
+    candidates = model.candidates(x)
+    logits, offsets, cos = model.score_proposals(x, features, pi, anchors[ai], candidates=candidates)
+    _sync(dev)
+    t2 = time.perf_counter()
+    keep = torch.sigmoid(logits) > config.antipodal_threshold if config.antipodal_threshold > 0 else \
+        torch.ones_like(logits, dtype=torch.bool)
+    pi, centre, cos = pi[keep], model.decode_centres(anchors[ai[keep]], offsets[keep]), cos[keep]
+    p = x[pi]
+    width = 2.0 * (centre - p).norm(dim=-1)
+    ok = (width < config.max_width) & (width > 1e-4)
+    pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
+    score = torch.sigmoid(model.score_grasps(x, features, pi, centre, cos, candidates=candidates))
+    good = score >= config.score_threshold
+    _sync(dev)
+    grasps = decode_grasps(p[good].double().cpu().numpy(), centre[good].double().cpu().numpy(),
+                           cos[good].double().cpu().numpy(), score[good].double().cpu().numpy()).sorted_by_score()
+    t3 = time.perf_counter()
+    timings["num_scored"] = int(pi.shape[0])
+    if config.nms and len(grasps):
+        grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
+    if config.max_grasps:
+        grasps = grasps[:config.max_grasps]
+    t4 = time.perf_counter()
+    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, nms=t4 - t3)
+    return grasps
+
+
+def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud=None, checkpoint=None,
+            model: GPNet | None = None, config: PredictConfig | None = None, device: str = "cpu",
+            timings: dict | None = None) -> Grasps:
+    """Ranked grasps for one view (see the module docstring).
+
+    Args:
+        points: ``(P, 3)`` object cloud, m, world frame; or ``depth`` + ``intrinsics`` +
+            ``camera_pose``; or ``cloud``: a point-cloud file.
+        checkpoint: checkpoint file (default: the shipped one); or pass ``model``.
+        config: thresholds and NMS settings (:class:`PredictConfig`).
+    Returns:
+        :class:`gpnet.grasp.Grasps`, best first.
+    """
+    given = [name for name, v in (("points", points), ("depth", depth), ("cloud", cloud)) if v is not None]
+    if len(given) != 1:
+        raise InputError(f"predict: pass exactly one of points, depth or cloud (got {', '.join(given) or 'none'})")
+    if depth is not None:
+        if intrinsics is None or camera_pose is None:
+            raise InputError("predict: depth needs intrinsics and camera_pose")
+        points = points_from_depth(depth, intrinsics, camera_pose)
+    elif cloud is not None:
+        points = read_cloud(cloud)
+    config = config or PredictConfig()
+    model = model if model is not None else load_model(checkpoint, device)
+    x = prepare_cloud(points, model.config, seed=config.seed)
+    return predict_cloud(model, x, config, timings)

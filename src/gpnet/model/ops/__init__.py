@@ -1,0 +1,22 @@
+"""PointNet++ operations in pure PyTorch (no compiled extension; the same code on CPU and CUDA).
+
+Each op lives in its own file together with a slow, obviously-correct ``*_naive`` twin that
+the tests compare it against.  Layout is channel-last throughout: points ``(B, N, 3)``,
+features ``(B, N, C)``.
+"""
+
+from gpnet.model.ops.ball_query import ball_query, ball_query_naive
+from gpnet.model.ops.farthest_point_sample import farthest_point_sample, farthest_point_sample_naive
+from gpnet.model.ops.group_points import group_points, group_points_naive
+from gpnet.model.ops.three_nn_interpolate import three_nn_interpolate, three_nn_interpolate_naive
+
+__all__ = [
+    "ball_query",
+    "ball_query_naive",
+    "farthest_point_sample",
+    "farthest_point_sample_naive",
+    "group_points",
+    "group_points_naive",
+    "three_nn_interpolate",
+    "three_nn_interpolate_naive",
+]

@@ -1,0 +1,437 @@
+"""Training of GPNet: ``gpnet train --data DATASET --out RUN`` (method §3: Adam 1e-4, weight
+decay 1e-4, one view per step).
+
+Run folder::
+
+    RUN/config.json            resolved model + train config, data source, split, versions
+    RUN/metrics.csv            one row per epoch (train losses, validation metrics)
+    RUN/checkpoints/last.pt    after every epoch (what ``--resume`` continues from)
+    RUN/checkpoints/best.pt    lowest validation loss so far
+    RUN/checkpoints/epoch_NNNN.pt   every ``checkpoint_every`` epochs
+    RUN/tensorboard/           scalars, when the ``tensorboard`` package is installed
+
+Determinism: the model is initialised from ``seed``; epoch ``e`` visits the training views
+in the order of a generator seeded ``(seed, e)``; step ``s`` of epoch ``e`` on rank ``k``
+samples with a generator seeded ``(seed, e, s, k)``.  A resumed run therefore continues
+exactly as the uninterrupted one would (same machine, same thread count).
+
+Validation holds out whole objects (``val_fraction`` of the object ids, seeded) and reports
+per epoch: losses, antipodal and grasp classifier accuracy / precision / recall (at 0.5),
+the centre error (m) and the cos θ error of the regression on antipodal positives.
+
+Several processes: run the same command under ``torchrun --nproc_per_node N``; each rank
+takes every N-th view of the epoch order (padded so that all ranks take equally many
+steps), gradients are averaged by DDP (gloo on CPU, NCCL on CUDA), rank 0 writes files.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+
+from gpnet import __version__
+from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.data.labels import LabelConfig, view_targets
+from gpnet.errors import ConfigError, GpnetError, InputError
+from gpnet.io import atomic_write_text, write_json
+from gpnet.model.batch import as_view, object_ids_of, open_source
+from gpnet.model.checkpoint import load_checkpoint, save_checkpoint
+from gpnet.model.losses import closest_cos_error, gpnet_loss, sample_step_targets
+from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
+
+METRIC_COLUMNS = (
+    "epoch", "steps", "seconds", "skipped_views",
+    "train_total", "train_antipodal", "train_grasp", "train_offset", "train_angle",
+    "val_views", "val_total", "val_antipodal", "val_grasp", "val_offset", "val_angle",
+    "val_antipodal_accuracy", "val_antipodal_precision", "val_antipodal_recall",
+    "val_grasp_accuracy", "val_grasp_precision", "val_grasp_recall",
+    "val_centre_error_m", "val_cos_error",
+)
+_LOSS_TERMS = ("total", "antipodal", "grasp", "offset", "angle")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig(StageConfig):
+    """Optimisation and sampling settings (the model's are in :class:`GPNetConfig`)."""
+
+    epochs: int = 400
+    lr: float = 1e-4
+    weight_decay: float = 1e-4
+    seed: int = 0
+    proposals_per_view: int = 4000
+    positive_fraction: float = 0.5
+    grasps_per_view: int = 2000
+    grasp_positive_fraction: float = 0.5
+    unlabelled_negative_fraction: float = 0.25
+    offset_weight: float = 1.0
+    angle_weight: float = 0.01
+    val_fraction: float = 0.2
+    max_val_views: int = 200
+    checkpoint_every: int = 10
+
+    def validate(self) -> None:
+        owner = "TrainConfig"
+        for name in ("epochs", "proposals_per_view", "grasps_per_view", "max_val_views", "checkpoint_every"):
+            v = getattr(self, name)
+            require(isinstance(v, int) and not isinstance(v, bool) and v > 0, owner, f"{name} must be a positive int")
+        require(isinstance(self.seed, int) and self.seed >= 0, owner, "seed must be an int >= 0")
+        require_positive(owner, lr=self.lr)
+        require_non_negative(owner, weight_decay=self.weight_decay, offset_weight=self.offset_weight,
+                             angle_weight=self.angle_weight)
+        for name in ("positive_fraction", "grasp_positive_fraction", "unlabelled_negative_fraction", "val_fraction"):
+            v = getattr(self, name)
+            require(0.0 <= v <= 1.0 if name != "val_fraction" else 0.0 <= v < 1.0, owner, f"{name} out of range: {v}")
+
+    # settings that may change when a run is resumed
+    RESUMABLE_CHANGES = ("epochs", "max_val_views", "checkpoint_every")
+
+
+# ---------------------------------------------------------------------------- distributed
+@dataclasses.dataclass(frozen=True)
+class _Dist:
+    rank: int = 0
+    world: int = 1
+    device: torch.device = torch.device("cpu")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def _init_distributed(device: str) -> _Dist:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    dev = torch.device(device)
+    if world <= 1:
+        return _Dist(0, 1, dev)
+    import torch.distributed as dist
+
+    rank = int(os.environ["RANK"])
+    if dev.type == "cuda":
+        local = int(os.environ.get("LOCAL_RANK", rank))
+        dev = torch.device("cuda", local)
+        torch.cuda.set_device(dev)
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
+    return _Dist(rank, world, dev)
+
+
+def _all_sum(values: np.ndarray, d: _Dist) -> np.ndarray:
+    if d.world <= 1:
+        return values
+    import torch.distributed as dist
+
+    t = torch.as_tensor(values, dtype=torch.float64, device=d.device if d.device.type == "cuda" else "cpu")
+    dist.all_reduce(t)
+    return t.cpu().numpy()
+
+
+def _barrier(d: _Dist) -> None:
+    if d.world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+
+
+# ---------------------------------------------------------------------------- data split
+def split_objects(object_ids: Sequence[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
+    """Held-out validation objects: a seeded ``val_fraction`` of the distinct ids (at least one
+    when there are two or more objects and the fraction is positive)."""
+    ids = sorted(set(object_ids))
+    if val_fraction <= 0 or len(ids) < 2:
+        return ids, []
+    n_val = min(len(ids) - 1, max(1, int(round(val_fraction * len(ids)))))
+    perm = np.random.default_rng([seed, 7]).permutation(len(ids))
+    val = sorted(ids[i] for i in perm[:n_val])
+    return [i for i in ids if i not in set(val)], val
+
+
+# ---------------------------------------------------------------------------- one view
+def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int):
+    mc = model.config
+    x = prepare_cloud(view.points, mc, seed=cloud_seed).to(device)
+    anchors = model.anchors(x)
+    if anchors.shape[0] == 0:
+        raise InputError("no anchors inside the cloud's bounding box")
+    targets = view_targets(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
+                           anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
+    st = sample_step_targets(x, anchors, targets, rng, config.proposals_per_view, config.positive_fraction,
+                             config.grasps_per_view, config.grasp_positive_fraction,
+                             config.unlabelled_negative_fraction, mc.pair_radius)
+    return x, st
+
+
+def _confusion(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None) -> np.ndarray:
+    pred = logits > 0
+    true = labels > 0.5
+    w = torch.ones_like(labels) if weight is None else weight
+    return np.array([float((w * (pred & true)).sum()), float((w * (pred & ~true)).sum()),
+                     float((w * (~pred & ~true)).sum()), float((w * (~pred & true)).sum())])
+
+
+def _rates(c: np.ndarray) -> tuple[float, float, float]:
+    tp, fp, tn, fn = c
+    n = c.sum()
+    return ((tp + tn) / n if n else float("nan"), tp / (tp + fp) if tp + fp else float("nan"),
+            tp / (tp + fn) if tp + fn else float("nan"))
+
+
+def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], config: TrainConfig, device,
+                   seed: int) -> np.ndarray:
+    """Sums over views: ``[n, loss terms (5), antipodal confusion (tp, fp, tn, fn),
+    grasp confusion (4), centre error sum, cos error sum, n positives, n with cos]`` (see
+    :func:`validation_metrics`); views with too few points are skipped."""
+    out = np.zeros(1 + 5 + 4 + 4 + 4)
+    was_training = model.training
+    model.eval()
+    with torch.no_grad():
+        for i in indices:
+            rng = np.random.default_rng([seed, 99, int(i)])
+            try:
+                x, st = _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=int(i))
+            except InputError:
+                continue
+            anti, offsets, cos, grasp = model(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
+                                              st.grasp_cos)
+            terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight)
+            pos = st.prop_label > 0.5
+            centre_err = (model.config.anchor_radius * (offsets[pos] - st.prop_offset[pos])).norm(dim=-1)
+            has = pos & st.prop_cos_mask.any(1)
+            cos_err = closest_cos_error(cos[has], st.prop_cos[has], st.prop_cos_mask[has]).sqrt()
+            out += np.concatenate([[1.0], [float(terms[k]) for k in _LOSS_TERMS],
+                                   _confusion(anti, st.prop_label), _confusion(grasp, st.grasp_label, st.grasp_weight),
+                                   [float(centre_err.sum()), float(cos_err.sum()), float(pos.sum()),
+                                    float(has.sum())]])
+    model.train(was_training)
+    return out
+
+
+def validation_metrics(sums: np.ndarray) -> dict[str, float]:
+    n = sums[0]
+    m: dict[str, float] = {"val_views": int(n)}
+    if n == 0:
+        return m
+    for k, v in zip(_LOSS_TERMS, sums[1:6]):
+        m[f"val_{k}"] = float(v / n)
+    for name, c in (("antipodal", sums[6:10]), ("grasp", sums[10:14])):
+        acc, prec, rec = _rates(c)
+        m[f"val_{name}_accuracy"], m[f"val_{name}_precision"], m[f"val_{name}_recall"] = \
+            float(acc), float(prec), float(rec)
+    m["val_centre_error_m"] = float(sums[14] / sums[16]) if sums[16] else float("nan")
+    m["val_cos_error"] = float(sums[15] / sums[17]) if sums[17] else float("nan")
+    return m
+
+
+# ---------------------------------------------------------------------------- run folder
+def _versions() -> dict[str, str]:
+    return {"gpnet": __version__, "torch": torch.__version__, "numpy": np.__version__,
+            "python": platform.python_version()}
+
+
+def _write_metrics_csv(path: Path, history: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=METRIC_COLUMNS, extrasaction="ignore")
+    w.writeheader()
+    for row in history:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _tensorboard(folder: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except Exception:  # tensorboard not installed: CSV only
+        return None
+    return SummaryWriter(str(folder))
+
+
+def _check_resume_config(saved: dict, model_config: GPNetConfig, config: TrainConfig, data: str) -> None:
+    if GPNetConfig.from_dict(saved["model"]) != model_config:
+        raise ConfigError("--resume: the model config differs from the run's config.json")
+    old = TrainConfig.from_dict(saved["train"])
+    changed = [f.name for f in dataclasses.fields(TrainConfig)
+               if getattr(old, f.name) != getattr(config, f.name) and f.name not in TrainConfig.RESUMABLE_CHANGES]
+    if changed:
+        raise ConfigError(f"--resume: setting(s) {', '.join(changed)} differ from the run's config.json")
+    if saved.get("data") != data:
+        raise ConfigError(f"--resume: data {data!r} differs from the run's {saved.get('data')!r}")
+
+
+# ---------------------------------------------------------------------------- train
+def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model_config: GPNetConfig | None = None,
+          resume: bool = False, device: str = "cpu", progress: bool = False,
+          on_epoch: Callable[[dict], None] | None = None) -> dict[str, Any]:
+    """Train (or continue training) GPNet; returns the last epoch's metrics row.
+
+    Args:
+        data: a ``--data`` spec (see :func:`gpnet.model.batch.open_source`) or a sequence of views.
+        out: the run folder.
+        config, model_config: settings (defaults: :class:`TrainConfig`, :class:`GPNetConfig`);
+            on ``resume`` the model config is read from the run and ``config`` may only change
+            ``epochs``, ``max_val_views`` and ``checkpoint_every``.
+        resume: continue from ``out/checkpoints/last.pt``.
+        device: ``cpu``, ``cuda`` or ``cuda:N`` (under torchrun each rank takes its LOCAL_RANK GPU).
+    """
+    config = config or TrainConfig()
+    out = Path(out)
+    ckpt_dir = out / "checkpoints"
+    data_desc = str(data) if isinstance(data, (str, os.PathLike)) else f"<{type(data).__name__} of {len(data)} views>"
+    try:
+        kind = torch.device(device).type
+    except RuntimeError:
+        raise ConfigError(f"--device {device!r}: expected cpu, cuda or cuda:N") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"--device {device!r}: CUDA is not available")
+    d = _init_distributed(device)
+    saved = None
+    if resume:
+        if not (out / "config.json").is_file() or not (ckpt_dir / "last.pt").is_file():
+            raise GpnetError(f"--resume: {out} holds no run to resume (no config.json / checkpoints/last.pt)")
+        saved = json.loads((out / "config.json").read_text())
+        model_config = model_config or GPNetConfig.from_dict(saved["model"])
+        _check_resume_config(saved, model_config, config, data_desc)
+    elif (ckpt_dir / "last.pt").exists():
+        raise GpnetError(f"{out} already holds a run; pass --resume to continue it or choose a new --out")
+    model_config = model_config or GPNetConfig()
+
+    source = open_source(data)
+    ids = object_ids_of(source)
+    if not ids:
+        raise InputError("training data holds no views")
+    train_objects, val_objects = split_objects(ids, config.val_fraction, config.seed)
+    val_set = set(val_objects)
+    train_idx = np.array([i for i, o in enumerate(ids) if o not in val_set], dtype=np.int64)
+    val_idx = np.array([i for i, o in enumerate(ids) if o in val_set], dtype=np.int64)
+    val_idx = val_idx[np.random.default_rng([config.seed, 11]).permutation(len(val_idx))[:config.max_val_views]]
+    val_idx.sort()
+
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        model = GPNet(model_config)
+    model = model.to(d.device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    history: list[dict] = []
+    start_epoch, step, best = 0, 0, float("inf")
+    if resume:
+        payload = load_checkpoint(ckpt_dir / "last.pt")
+        model.load_state_dict(payload["model_state"])
+        ts = payload["train_state"]
+        optimizer.load_state_dict(ts["optimizer"])
+        start_epoch, step, best, history = ts["epoch"], ts["step"], ts["best"], ts["history"]
+    if d.main:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "config.json", {
+            "model": model_config.to_dict(), "train": config.to_dict(), "data": data_desc,
+            "split": {"train_objects": train_objects, "val_objects": val_objects,
+                      "train_views": int(len(train_idx)), "val_views": int(len(val_idx))},
+            "world_size": d.world, "device": str(d.device), "versions": _versions(),
+        })
+    ddp = model
+    if d.world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        ddp = DistributedDataParallel(model, device_ids=[d.device.index] if d.device.type == "cuda" else None)
+    board = _tensorboard(out / "tensorboard") if d.main else None
+    row: dict[str, Any] = history[-1] if history else {}
+    bar = _progress(progress and d.main)
+    with bar:
+        for epoch in range(start_epoch, config.epochs):
+            t0 = time.time()
+            order = train_idx[np.random.default_rng([config.seed, epoch]).permutation(len(train_idx))]
+            per_rank = -(-len(order) // d.world)
+            padded = np.resize(order, per_rank * d.world) if len(order) else order
+            mine = padded[d.rank::d.world]
+            task = bar.add_task(f"epoch {epoch + 1}/{config.epochs}", total=len(mine)) if bar.enabled else None
+            sums = np.zeros(len(_LOSS_TERMS) + 2)  # terms, steps, skipped
+            model.train()
+            for s, first_choice in enumerate(mine):
+                rng = np.random.default_rng([config.seed, epoch, s, d.rank])
+                x = st = None
+                for attempt in range(len(mine)):  # a view with too few points: take the next one
+                    vi = int(mine[(s + attempt) % len(mine)])
+                    try:
+                        x, st = _view_step_inputs(model, as_view(source[vi]), config, rng, d.device, cloud_seed=vi)
+                        break
+                    except InputError:
+                        sums[-1] += 1
+                if x is None:
+                    raise InputError("no training view has enough points for the network")
+                anti, offsets, cos, grasp = ddp(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
+                                                st.grasp_cos)
+                terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight)
+                optimizer.zero_grad(set_to_none=True)
+                terms["total"].backward()
+                optimizer.step()
+                step += 1
+                sums[:len(_LOSS_TERMS)] += [float(terms[k].detach()) for k in _LOSS_TERMS]
+                sums[len(_LOSS_TERMS)] += 1
+                if task is not None:
+                    bar.update(task, advance=1, description=f"epoch {epoch + 1}/{config.epochs} "
+                                                           f"loss {sums[0] / sums[len(_LOSS_TERMS)]:.3f}")
+            sums = _all_sum(sums, d)
+            n_steps = max(sums[len(_LOSS_TERMS)], 1)
+            val = _all_sum(evaluate_views(model, source, val_idx[d.rank::d.world], config, d.device, config.seed), d)
+            row = {"epoch": epoch + 1, "steps": step, "seconds": round(time.time() - t0, 3),
+                   "skipped_views": int(sums[-1])}
+            row.update({f"train_{k}": float(sums[i] / n_steps) for i, k in enumerate(_LOSS_TERMS)})
+            row.update(validation_metrics(val))
+            history.append(row)
+            score = float(row.get("val_total", row["train_total"]))
+            if d.main:
+                is_best = score < best
+                best = min(best, score)
+                state = {"optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step, "best": best,
+                         "history": history, "train_config": config.to_dict()}
+                meta = {"metrics": row, "data": data_desc}
+                save_checkpoint(ckpt_dir / "last.pt", model, state, meta)
+                if is_best:
+                    save_checkpoint(ckpt_dir / "best.pt", model, None, meta)
+                if (epoch + 1) % config.checkpoint_every == 0 or epoch + 1 == config.epochs:
+                    save_checkpoint(ckpt_dir / f"epoch_{epoch + 1:04d}.pt", model, None, meta)
+                _write_metrics_csv(out / "metrics.csv", history)
+                if board is not None:
+                    for k, v in row.items():
+                        if isinstance(v, (int, float)) and k != "epoch":
+                            board.add_scalar(k, v, epoch + 1)
+                    board.flush()
+                if on_epoch is not None:
+                    on_epoch(row)
+            else:
+                best = min(best, score)
+            _barrier(d)
+    if board is not None:
+        board.close()
+    return row
+
+
+class _NoProgress:
+    enabled = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return _NoProgress()
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    p = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                 TimeElapsedColumn())
+    p.enabled = True
+    return p
+
+
+__all__ = ["TrainConfig", "train", "split_objects", "evaluate_views", "validation_metrics"]

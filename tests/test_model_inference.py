@@ -1,0 +1,201 @@
+"""Inference: predict from points / depth / files, NMS, the CLI, and clear errors."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import gpnet
+from gpnet.errors import FileFormatError, InputError
+from gpnet.grasp import Grasps, pairwise_centre_distance, pairwise_rotation_distance, read_grasp_sets
+from gpnet.model.checkpoint import save_checkpoint
+from gpnet.model.inference import PredictConfig, nms, points_from_depth, predict, read_cloud
+from gpnet.model.network import GPNet, GPNetConfig
+from gpnet.model.synthetic import synthetic_view
+
+ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, GPNet(GPNetConfig.tiny()))
+    return path
+
+
+@pytest.fixture(scope="module")
+def points():
+    return synthetic_view(4, num_points=800)["points"]
+
+
+def test_predict_returns_ranked_valid_grasps(ckpt, points):
+    timings = {}
+    g = predict(points, checkpoint=ckpt, config=ALL, timings=timings)
+    assert isinstance(g, Grasps) and len(g) > 0
+    assert np.all(np.diff(g.scores) <= 0) and np.all((g.scores >= 0) & (g.scores <= 1))
+    assert np.all(g.widths < 0.085)
+    np.testing.assert_allclose(g.widths, np.linalg.norm(g.contacts[:, 1] - g.contacts[:, 0], axis=1))
+    np.testing.assert_allclose(g.centres, g.contacts.mean(1), atol=1e-9)
+    # the first contact is an observed point
+    d = np.linalg.norm(g.contacts[:, 0][:, None] - points[None].astype(np.float64), axis=-1).min(1)
+    assert d.max() < 1e-6
+    assert np.all(g.pitches() >= -1e-9) and np.all(g.pitches() <= math.pi + 1e-9)
+    assert {"backbone", "proposals", "scoring", "nms"} <= set(timings)
+    assert timings["num_proposals"] <= ALL.max_proposals
+    # thresholds filter; the same call is deterministic
+    strict = predict(points, checkpoint=ckpt, config=PredictConfig(antipodal_threshold=0.5, score_threshold=0.5,
+                                                                    nms=False))
+    assert len(strict) <= len(g) and np.all(strict.scores >= 0.5)
+    again = predict(points, checkpoint=ckpt, config=ALL)
+    np.testing.assert_array_equal(again.centres, g.centres)
+    assert len(gpnet.predict(points, checkpoint=ckpt, config=ALL)) == len(g)
+
+
+def test_nms_suppresses_near_and_similar_only():
+    rng = np.random.default_rng(0)
+    c1 = rng.uniform(-0.05, 0.05, (300, 3)) + [0, 0, 0.08]
+    c2 = c1 + rng.normal(0, 1, (300, 3)) * 0.03
+    grasps = Grasps.from_contacts(c1, c2, rng.uniform(0, np.pi, 300), scores=rng.uniform(0, 1, 300))
+    keep = nms(grasps, 0.04, math.radians(60))
+    kept = grasps[keep]
+    assert np.all(np.diff(kept.scores) <= 0) and kept.scores[0] == grasps.scores.max()
+    close = pairwise_centre_distance(kept.centres, kept.centres) < 0.04
+    similar = pairwise_rotation_distance(kept.rotations, kept.rotations) < math.radians(60)
+    np.fill_diagonal(close, False)
+    assert not np.any(close & similar)
+    # every suppressed grasp has a better kept neighbour
+    dropped = np.setdiff1d(np.arange(len(grasps)), keep)
+    dc = pairwise_centre_distance(grasps.centres[dropped], kept.centres) < 0.04
+    dr = pairwise_rotation_distance(grasps.rotations[dropped], kept.rotations) < math.radians(60)
+    better = grasps.scores[dropped][:, None] <= kept.scores[None]
+    assert np.all(np.any(dc & dr & better, axis=1))
+    assert len(nms(Grasps.empty())) == 0
+
+
+def test_predict_from_depth_matches_points(ckpt):
+    # a flat square patch 0.3 m below a camera looking straight down (OpenCV: +Z forward)
+    depth = np.zeros((60, 80))
+    depth[10:50, 20:60] = 0.3
+    fx = fy = 200.0
+    cx, cy = 40.0, 30.0
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # camera +Z = world −Z
+    pose[:3, 3] = [0.0, 0.0, 0.35]
+    pts = points_from_depth(depth, (fx, fy, cx, cy), pose)
+    assert pts.shape == (1600, 3)
+    np.testing.assert_allclose(pts[:, 2], 0.05)
+    v, u = 10, 20
+    np.testing.assert_allclose(pts[0, :2], [(u - cx) / fx * 0.3, -(v - cy) / fy * 0.3])
+    k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
+    np.testing.assert_allclose(points_from_depth(depth, k, pose), pts)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=ALL)
+    b = predict(pts, checkpoint=ckpt, config=ALL)
+    np.testing.assert_allclose(a.centres, b.centres)
+
+
+def test_cloud_files(tmp_path, points, ckpt):
+    np.save(tmp_path / "c.npy", points)
+    np.savez(tmp_path / "c.npz", points=points)
+    np.savetxt(tmp_path / "c.xyz", points)
+    np.savetxt(tmp_path / "c.csv", points, delimiter=",")
+    for name in ("c.npy", "c.npz", "c.xyz", "c.csv"):
+        np.testing.assert_allclose(read_cloud(tmp_path / name), points, rtol=1e-6, atol=1e-7)
+    g = predict(cloud=tmp_path / "c.npy", checkpoint=ckpt, config=ALL)
+    assert len(g) > 0
+    with pytest.raises(FileFormatError, match="no such"):
+        read_cloud(tmp_path / "missing.npy")
+    (tmp_path / "bad.npy").write_bytes(b"nope")
+    with pytest.raises(FileFormatError, match="bad.npy"):
+        read_cloud(tmp_path / "bad.npy")
+    (tmp_path / "c.obj").write_text("v 0 0 0\n")
+    with pytest.raises(FileFormatError, match="unknown point-cloud format"):
+        read_cloud(tmp_path / "c.obj")
+
+
+def test_bad_inputs_give_clear_errors(ckpt, points, tmp_path):
+    with pytest.raises(InputError, match="empty"):
+        predict(np.zeros((0, 3)), checkpoint=ckpt)
+    nan = points.copy()
+    nan[5] = np.nan
+    with pytest.raises(InputError, match="non-finite"):
+        predict(nan, checkpoint=ckpt)
+    with pytest.raises(InputError, match="at least"):
+        predict(points[:100], checkpoint=ckpt)
+    with pytest.raises(InputError, match="exactly one"):
+        predict(points, cloud="x.npy", checkpoint=ckpt)
+    with pytest.raises(InputError, match="intrinsics"):
+        predict(depth=np.ones((4, 4)), checkpoint=ckpt)
+    payload = torch.load(ckpt, weights_only=True)
+    payload["format_version"] = 99
+    torch.save(payload, tmp_path / "v99.pt")
+    with pytest.raises(FileFormatError, match="format version 99"):
+        predict(points, checkpoint=tmp_path / "v99.pt")
+    with pytest.raises(InputError, match="device"):
+        predict(points, checkpoint=ckpt, device="gpu0")
+
+
+def test_cli_predict_writes_both_formats(tmp_path, ckpt, points):
+    from gpnet.cli.main import main
+
+    np.save(tmp_path / "cloud.npy", points)
+    for name in ("grasps.txt", "grasps.h5"):
+        out = tmp_path / name
+        assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--checkpoint", str(ckpt), "--out", str(out),
+                     "--max-grasps", "20"]) == 0
+        sets = read_grasp_sets(out)
+        assert list(sets) == ["cloud"] and len(sets["cloud"]) <= 20
+    direct = predict(points, checkpoint=ckpt, config=PredictConfig(max_grasps=20))
+    text = read_grasp_sets(tmp_path / "grasps.txt")["cloud"]
+    np.testing.assert_allclose(text.centres, direct.centres, atol=1e-9)
+    assert main(["predict", "--cloud", str(tmp_path / "nope.npy"), "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "x.txt")]) == 1
+    assert main(["predict", "--out", str(tmp_path / "x.txt")]) == 1
+
+
+def _top_down_view():
+    """A 0.08 m square box top at z = 0.05 seen from 0.35 m straight above (OpenCV camera)."""
+    from gpnet.render.camera import Camera, Intrinsics
+
+    h, w, f = 60, 80, 200.0
+    depth = np.full((h, w), 0.35, dtype=np.float32)  # the table
+    mask = np.full((h, w), -2, dtype=np.int32)
+    depth[10:50, 20:60] = 0.30
+    mask[10:50, 20:60] = 0
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = [0.0, 0.0, 0.35]
+    return depth, mask, Camera(Intrinsics(f, f, 40.0, 30.0, w, h), pose), pose
+
+
+def test_cli_predict_from_rendered_object_and_depth(tmp_path, ckpt):
+    from gpnet.cli.main import main
+    from gpnet.render.files import write_view
+    from gpnet.render.pybullet_renderer import View
+    from gpnet.render.pointcloud import object_points
+
+    depth, mask, camera, pose = _top_down_view()
+    view = View(depth=depth, rgb=np.zeros(depth.shape + (3,), np.uint8), mask=mask, camera=camera)
+    write_view(tmp_path / "obj" / "views" / "000", view, previews=False)
+    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "0", "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "a.txt"), "--no-nms"]) == 0
+    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False))
+    assert len(direct) > 0
+    np.testing.assert_allclose(read_grasp_sets(tmp_path / "a.txt")["obj"].centres, direct.centres, atol=1e-9)
+    np.save(tmp_path / "depth.npy", np.where(mask == 0, depth, 0).astype(np.float32))
+    np.save(tmp_path / "pose.npy", pose)
+    assert main(["predict", "--depth", str(tmp_path / "depth.npy"), "--intrinsics", "200,200,40,30",
+                 "--camera-pose", str(tmp_path / "pose.npy"), "--checkpoint", str(ckpt), "--no-nms",
+                 "--out", str(tmp_path / "b.h5")]) == 0
+    np.testing.assert_allclose(read_grasp_sets(tmp_path / "b.h5")["depth"].centres, direct.centres, atol=1e-6)
+    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "3", "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "c.txt")]) == 1

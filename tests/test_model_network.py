@@ -1,0 +1,158 @@
+"""GPNet network pieces: shapes, anchors, disc neighbourhoods vs naive, pooling, input checks."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from gpnet.errors import ConfigError, GpnetError
+from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
+from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
+from gpnet.model.proposals import disc_neighbourhood, disc_neighbourhood_naive, pool_neighbourhood, proposal_pairs
+from gpnet.model.synthetic import synthetic_view
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One torch thread: faster and steadier than two on a shared 2-core machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    torch.manual_seed(0)
+    return GPNet(GPNetConfig.tiny()).eval()
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    return prepare_cloud(synthetic_view(1, num_points=700)["points"], GPNetConfig.tiny())
+
+
+def test_grid_anchors_geometry():
+    g = grid_anchors().double()
+    assert g.shape == (1000, 3)
+    assert torch.allclose(g[:, :2].min(0).values, torch.tensor([-0.099, -0.099], dtype=torch.float64))
+    assert torch.allclose(g[:, 2].max(), torch.tensor(0.209, dtype=torch.float64))
+    assert math.isclose(anchor_radius(), 0.022 * math.sqrt(3))
+    d = torch.cdist(g, g)
+    assert torch.allclose(d[d > 0].min(), torch.tensor(0.022, dtype=torch.float64))
+
+
+def test_anchors_inside_bbox_and_capped():
+    g = grid_anchors()
+    pts = torch.tensor([[-0.03, -0.02, 0.0], [0.05, 0.04, 0.1]])
+    a = anchors_in_bbox(pts, g, margin=0.0, max_anchors=400)
+    assert len(a) > 0 and ((a >= pts.min(0).values) & (a <= pts.max(0).values)).all()
+    big = torch.tensor([[-0.11, -0.11, 0.0], [0.11, 0.11, 0.22]])
+    assert anchors_in_bbox(big, g, 0.0, 400).shape == (400, 3)
+    thin = torch.tensor([[0.001, -0.05, 0.01], [0.002, 0.05, 0.1]])  # between two cell centres in x
+    assert len(anchors_in_bbox(thin, g, 0.0, 400)) == 0
+    assert len(anchors_in_bbox(thin, g, 0.011, 400)) > 0
+
+
+def test_disc_neighbourhood_matches_naive():
+    rng = np.random.default_rng(0)
+    pts = torch.tensor(rng.uniform(0, 0.03, (400, 3)), dtype=torch.float64)
+    ci = torch.tensor(rng.integers(0, 400, 60))
+    towards = torch.tensor(rng.uniform(-0.05, 0.08, (60, 3)), dtype=torch.float64)
+    for k in (5, 40):
+        hood = disc_neighbourhood(pts, ci, towards, 0.011, k, cap=400)
+        idx, ok = hood.dense(k)
+        n_idx, n_ok = disc_neighbourhood_naive(pts.numpy(), ci.numpy(), towards.numpy(), 0.011, k)
+        np.testing.assert_array_equal(ok.numpy(), n_ok)
+        np.testing.assert_array_equal(idx.numpy(), n_idx)
+        assert (hood.count >= 1).all() and (hood.count <= k).all()
+        # the contact itself is always in its neighbourhood
+        assert all(int(c) in set(idx[q][ok[q]].tolist()) for q, c in enumerate(ci))
+
+
+def test_disc_is_flattened_along_the_axis():
+    # p at the origin, anchor along +z: a point 0.008 m across the axis is in, 0.008 m along it is not
+    pts = torch.tensor([[0.0, 0.0, 0.0], [0.008, 0.0, 0.0], [0.0, 0.0, 0.008], [0.0, 0.0, 0.005]])
+    hood = disc_neighbourhood(pts, torch.tensor([0]), torch.tensor([[0.0, 0.0, 0.05]]), 0.011, 10)
+    assert sorted(hood.cols.tolist()) == [0, 1, 3]
+
+
+def test_pooling_matches_reference_with_gradients():
+    rng = np.random.default_rng(2)
+    pts = torch.tensor(rng.uniform(0, 0.02, (200, 3)))
+    ci = torch.tensor(rng.integers(0, 200, 30))
+    hood = disc_neighbourhood(pts, ci, torch.tensor(rng.uniform(-0.05, 0.05, (30, 3))), 0.011, 16)
+    f = torch.randn(200, 4, dtype=torch.float64, requires_grad=True)
+    out = pool_neighbourhood(f, hood, 0.011)
+    ref = []
+    for q in range(30):
+        sel = hood.rows == q
+        w = 1 - hood.dprime[sel] / 0.011
+        ref.append(torch.cat([f[hood.cols[sel]].mean(0), (f[hood.cols[sel]] * (w / w.sum())[:, None]).sum(0)]))
+    ref = torch.stack(ref)
+    torch.testing.assert_close(out, ref)
+    g = torch.randn_like(out)
+    torch.testing.assert_close(torch.autograd.grad((out * g).sum(), f)[0], torch.autograd.grad((ref * g).sum(), f)[0])
+
+
+def test_network_output_shapes(tiny, cloud):
+    f = tiny.point_features(cloud)
+    assert f.shape == (cloud.shape[0], tiny.config.local_dim)
+    a = tiny.anchors(cloud)
+    assert 0 < len(a) <= tiny.config.max_anchors
+    pi, ai = proposal_pairs(cloud, a, torch.arange(0, cloud.shape[0], 7), tiny.config.pair_radius)
+    assert ((cloud[pi] - a[ai]).norm(dim=-1) < tiny.config.pair_radius).all()
+    logits, offsets, cos = tiny.score_proposals(cloud, f, pi, a[ai], chunk=100)
+    assert logits.shape == (len(pi),) and offsets.shape == (len(pi), 3) and cos.shape == (len(pi),)
+    assert offsets.abs().max() < 1 and cos.abs().max() < 1
+    centres = tiny.decode_centres(a[ai], offsets)
+    assert ((centres - a[ai]).norm(dim=-1) <= tiny.config.anchor_radius * math.sqrt(3) + 1e-6).all()
+    g = tiny.score_grasps(cloud, f, pi, centres, cos)
+    assert g.shape == (len(pi),)
+    # chunking does not change results
+    torch.testing.assert_close(tiny.score_proposals(cloud, f, pi, a[ai], chunk=10 ** 6)[0], logits)
+    assert f.shape[0] == tiny.point_features(cloud[None])[0].shape[0]
+
+
+def test_default_backbone_shapes():
+    torch.manual_seed(0)
+    net = GPNet(GPNetConfig()).eval()
+    x = prepare_cloud(synthetic_view(2, num_points=1500)["points"], net.config)
+    with torch.no_grad():
+        assert net.point_features(x).shape == (x.shape[0], 128)
+    assert [m.npoint for m in net.backbone.sa] == [1024, 256, 64, 16]
+
+
+def test_config_round_trip_and_validation():
+    for c in (GPNetConfig(), GPNetConfig.compact(), GPNetConfig.tiny()):
+        assert GPNetConfig.from_json(c.to_json()) == c
+    with pytest.raises(ConfigError):
+        GPNetConfig(sa_npoints=(16, 64, 256, 1024))
+    with pytest.raises(ConfigError):
+        GPNetConfig(norm="batch")
+    with pytest.raises(ConfigError):
+        GPNetConfig.from_dict({"bogus": 1})
+    net = GPNet(GPNetConfig.tiny(norm="layer"))
+    assert any(isinstance(m, torch.nn.LayerNorm) for m in net.modules())
+
+
+@pytest.mark.parametrize("points, match", [
+    (np.zeros((0, 3)), "empty"),
+    (np.full((600, 3), np.nan), "non-finite"),
+    (np.zeros((600, 2)), "shape"),
+    (np.random.default_rng(0).uniform([-0.05, -0.05, 0.01], [0.05, 0.05, 0.1], (100, 3)), "at least 256"),
+    (np.random.default_rng(0).uniform([-0.05, -0.05, -0.01], [0.05, 0.05, 0.0], (600, 3)), "at least 256"),
+])
+def test_bad_clouds_raise_clear_errors(points, match):
+    with pytest.raises(GpnetError, match=match):
+        prepare_cloud(points, GPNetConfig.tiny())
+
+
+def test_prepare_cloud_crops_and_subsamples():
+    cfg = GPNetConfig.tiny()
+    pts = np.random.default_rng(0).uniform([-0.2, -0.2, -0.01], [0.2, 0.2, 0.3], (20000, 3))
+    x = prepare_cloud(pts, cfg, seed=1)
+    assert x.shape == (cfg.max_points, 3) and x.dtype == torch.float32
+    assert (x[:, 2] > cfg.table_height).all() and (x[:, :2].abs() <= 0.11).all() and (x[:, 2] <= 0.22).all()
+    torch.testing.assert_close(prepare_cloud(pts, cfg, seed=1), x)

@@ -1,0 +1,66 @@
+"""PointNet++ ops against their naive twins, and their shapes."""
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings, strategies as st
+
+from gpnet.model.ops import (ball_query, ball_query_naive, farthest_point_sample, farthest_point_sample_naive,
+                             group_points, group_points_naive, three_nn_interpolate, three_nn_interpolate_naive)
+
+
+def _cloud(seed, b, n):
+    return torch.tensor(np.random.default_rng(seed).uniform(-1, 1, (b, n, 3)), dtype=torch.float64)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), b=st.integers(1, 3), n=st.integers(1, 40), frac=st.floats(0.05, 1.0))
+def test_fps_matches_naive(seed, b, n, frac):
+    xyz = _cloud(seed, b, n)
+    m = max(1, int(frac * n))
+    out = farthest_point_sample(xyz, m)
+    assert out.shape == (b, m) and out.dtype == torch.long
+    np.testing.assert_array_equal(out.numpy(), farthest_point_sample_naive(xyz.numpy(), m))
+
+
+def test_fps_picks_distinct_points_and_rejects_bad_npoint():
+    xyz = _cloud(1, 2, 50).float()
+    idx = farthest_point_sample(xyz, 50)
+    assert all(len(set(row.tolist())) == 50 for row in idx)
+    with pytest.raises(ValueError):
+        farthest_point_sample(xyz, 51)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), b=st.integers(1, 2), n=st.integers(1, 40), m=st.integers(1, 10),
+       radius=st.floats(0.05, 1.5), k=st.integers(1, 12))
+def test_ball_query_matches_naive(seed, b, n, m, radius, k):
+    xyz = _cloud(seed, b, n)
+    centres = _cloud(seed + 1, b, m) * 0.5
+    out = ball_query(xyz, centres, radius, k)
+    assert out.shape == (b, m, k)
+    np.testing.assert_array_equal(out.numpy(), ball_query_naive(xyz.numpy(), centres.numpy(), radius, k))
+
+
+def test_group_points_matches_naive():
+    f = torch.randn(2, 30, 5)
+    idx = torch.randint(0, 30, (2, 7, 4))
+    out = group_points(f, idx)
+    assert out.shape == (2, 7, 4, 5)
+    np.testing.assert_array_equal(out.numpy(), group_points_naive(f.numpy(), idx.numpy()))
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 17])
+def test_three_nn_interpolate_matches_naive(m):
+    unknown, known = _cloud(3, 2, 25), _cloud(4, 2, m)
+    feats = torch.randn(2, m, 6, dtype=torch.float64)
+    out = three_nn_interpolate(unknown, known, feats)
+    assert out.shape == (2, 25, 6)
+    np.testing.assert_allclose(out.numpy(), three_nn_interpolate_naive(unknown.numpy(), known.numpy(), feats.numpy()),
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_three_nn_interpolate_reproduces_known_points():
+    known = _cloud(5, 1, 10)
+    feats = torch.randn(1, 10, 3, dtype=torch.float64)
+    np.testing.assert_allclose(three_nn_interpolate(known, known, feats).numpy(), feats.numpy(), atol=1e-6)
