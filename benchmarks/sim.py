@@ -19,6 +19,10 @@ scene) on a fixed synthetic set (a box, a bar, a slab and a cylinder, with grasp
 like the reference set's: c1 on the surface, c2 along the inward normal) and on the first
 ``--seed-objects`` reference objects (every ``--seed-stride``-th grasp; contacts unknown,
 so no contact comparison), with the outcome counts and physics steps per trial.
+``--seed-save FILE.npz`` keeps every trial's outcome, contacts, opening, slip and steps;
+``--seed-compare FILE.npz`` (one saved by an earlier version of the code) prints the
+before/after outcome cross-table and whether the measured quantities are bit-identical, so
+a speed-up can be checked not to change what the protocol measures.
 
 Each protocol has its own ``bench_<protocol>`` function returning a dict of figures.
 """
@@ -207,10 +211,37 @@ def seed_vs_original_table(original: np.ndarray, outcome: np.ndarray) -> str:
     return "\n".join(lines)
 
 
+def outcome_cross_table(before: np.ndarray, after: np.ndarray) -> str:
+    """Counts of seed-protocol outcomes after (columns) per outcome before (rows)."""
+    from gpnet.sim import Outcome
+
+    present = [o for o in Outcome if np.any(before == o) or np.any(after == o)]
+    lines = ["before \\ after   " + "".join(f"{o.label:>17}" for o in present)]
+    for o in present:
+        if np.any(before == o):
+            sel = before == o
+            lines.append(f"{o.label:>16} " + "".join(f"{int(np.sum(after[sel] == b)):>17}" for b in present))
+    return "\n".join(lines)
+
+
+def _compare_saved(saved: dict, set_name: str, results) -> None:
+    keys = ("outcome", "contacts", "opening", "slip", "steps")
+    if f"{set_name}_outcome" not in saved or len(saved[f"{set_name}_outcome"]) != len(results):
+        print(f"(no comparable saved results for the {set_name} set)")
+        return
+    before = saved[f"{set_name}_outcome"]
+    same = [k for k in keys if np.array_equal(saved[f"{set_name}_{k}"], getattr(results, k), equal_nan=True)]
+    print(f"same outcome as saved: {int(np.sum(before == results.outcome))}/{len(before)}; "
+          f"bit-identical: {', '.join(same) or 'nothing'}")
+    print(outcome_cross_table(before, results.outcome))
+
+
 def bench_seed(shared: Path | None = None, grasps_per_object: int = 12, reference_objects: int = 4,
-               reference_stride: int = 6) -> dict:
+               reference_stride: int = 6, save: Path | None = None, compare: Path | None = None) -> dict:
     """Trials/s per core of the seed protocol (one process, one reused world per scene) on
-    the fixed synthetic set and, when ``shared`` is there, on part of the reference set."""
+    the fixed synthetic set and, when ``shared`` is there, on part of the reference set;
+    optionally saves every trial's results to ``save`` (``.npz``) and compares them with
+    those of an earlier run saved in ``compare``."""
     import tempfile
 
     from gpnet.gripper import load_gripper
@@ -218,6 +249,8 @@ def bench_seed(shared: Path | None = None, grasps_per_object: int = 12, referenc
 
     gripper, config = load_gripper("gpnet_box"), SeedTrialConfig()
     figures: dict = {}
+    saved = dict(np.load(compare)) if compare is not None else None
+    columns: dict[str, np.ndarray] = {}
     with tempfile.TemporaryDirectory() as tmp:
         rng = np.random.default_rng(2024)
         scenes = []
@@ -247,6 +280,12 @@ def bench_seed(shared: Path | None = None, grasps_per_object: int = 12, referenc
             if set_name == "reference":  # not the same test, but the pre-checks should agree
                 original = np.concatenate([scene[3] for scene in scenes])
                 print(seed_vs_original_table(original, results.outcome))
+            for key in ("outcome", "contacts", "opening", "slip", "steps"):
+                columns[f"{set_name}_{key}"] = getattr(results, key)
+            if saved is not None:
+                _compare_saved(saved, set_name, results)
+    if save is not None:
+        np.savez(save, **columns)
     return figures
 
 
@@ -259,11 +298,14 @@ def main() -> None:
     parser.add_argument("--seed-grasps", type=int, default=12, help="seed: grasps per synthetic object")
     parser.add_argument("--seed-objects", type=int, default=4, help="seed: reference objects (0 = none)")
     parser.add_argument("--seed-stride", type=int, default=6, help="seed: every k-th grasp of a reference object")
+    parser.add_argument("--seed-save", type=Path, help="seed: save every trial's results to this .npz")
+    parser.add_argument("--seed-compare", type=Path, help="seed: compare with results saved by --seed-save")
     args = parser.parse_args()
     if args.protocol in ("gpnet", "all"):
         bench_gpnet(args.shared, args.stride, tuple(args.modes.split(",")))
     if args.protocol in ("seed", "all"):
-        bench_seed(args.shared if args.shared.is_dir() else None, args.seed_grasps, args.seed_objects, args.seed_stride)
+        bench_seed(args.shared if args.shared.is_dir() else None, args.seed_grasps, args.seed_objects, args.seed_stride,
+                   args.seed_save, args.seed_compare)
 
 
 if __name__ == "__main__":

@@ -224,3 +224,101 @@ def test_trial_results_container():
         TrialResults([0], np.zeros((1, 3)), [0.0], [0.0], [0])
     with pytest.raises(InputError, match="codes"):
         TrialResults([9], np.zeros((1, 2, 3)), [0.0], [0.0], [0])
+
+
+class NaiveSeedTrialRunner(SeedTrialRunner):
+    """The trial written plainly on :class:`GripperBody`'s public, one-query-per-question
+    API (a full teleport per approach pose, per-finger contact queries, joint states read
+    back for every opening): the reference the fused per-step fast path must match."""
+
+    def _trial_steps(self, pose, candidate, width, record):
+        from gpnet.sim.gripper_body import mean_contact_points
+        from gpnet.sim.seed_protocol import _Unstable
+        from gpnet.sim.world import invert_pose, pose_tuples
+
+        cfg, world, gripper, obj = self.config, self.world, self.gripper, self.object
+
+        def step():
+            world.step()
+            gripper.symmetrise()
+            record["steps"] += 1
+            for body in (obj, gripper.body):
+                linear, angular = world.velocity(body)
+                if not (linear @ linear <= cfg.max_linear_velocity ** 2
+                        and angular @ angular <= cfg.max_angular_velocity ** 2):
+                    raise _Unstable
+
+        depths = []
+        for offset in approach_offsets(cfg):
+            target = pose.copy()
+            target[:3, 3] += offset * pose[:3, 2]
+            gripper.teleport(target)
+            depths.append((world.penetration(gripper.body, world.plane), world.penetration(gripper.body, obj)))
+        depths = np.array(depths)
+        if depths[:, 0].max() > cfg.ground_tolerance:
+            return Outcome.COLLIDED_GROUND
+        if depths[:, 1].max() > cfg.object_tolerance:
+            return Outcome.COLLIDED_OBJECT
+        gripper.teleport(pose)
+        gripper.close()
+        settle = cfg.steps(cfg.settle_time) if cfg.settle_time else 0
+        touched, openings, found = False, [], None
+        for _ in range(cfg.steps(cfg.close_time)):
+            step()
+            found = gripper.contacts(obj)
+            if not (len(found[0][0]) and len(found[1][0])):
+                touched, openings = False, []
+                if gripper.fully_closed():
+                    record["opening"] = gripper.opening()
+                    return Outcome.UNTOUCHED
+                continue
+            touched = True
+            openings.append(gripper.opening())
+            if len(openings) > settle and abs(openings[-1] - openings[-1 - settle]) <= \
+                    cfg.settle_speed * max(cfg.settle_time, cfg.time_step):
+                break
+        record["opening"] = gripper.opening()
+        if not touched:
+            return Outcome.UNTOUCHED
+        record["contacts"][...] = mean_contact_points(found)
+        to_gripper = invert_pose(gripper.pose()) @ world.pose(obj) @ self.object_start_inverse
+        if contact_mismatch(candidate @ to_gripper[:3, :3].T + to_gripper[:3, 3], record["opening"], width,
+                            self.spec.pad_size, cfg.contact_tolerance, cfg.width_tolerance):
+            return Outcome.CONTACT_MISMATCH
+        held_at = self._object_in_gripper()
+        untouched = 0
+        positions, orientations = pose_tuples(shake_trajectory(pose, cfg, self.shake_direction))
+        for position, orientation in zip(positions, orientations):
+            gripper.move_to_raw(position.tolist(), orientation.tolist())
+            step()
+            untouched = 0 if gripper.touching(obj).any() else untouched + 1
+            if untouched >= cfg.steps(cfg.drop_time):
+                record["opening"] = gripper.opening()
+                return Outcome.DROPPED
+        record["opening"] = gripper.opening()
+        record["slip"] = float(np.linalg.norm(self._object_in_gripper() - held_at))
+        if not gripper.touching(obj).all():
+            return Outcome.DROPPED
+        return Outcome.SUCCESS if record["slip"] <= cfg.slip_tolerance else Outcome.SLIPPED
+
+
+@pytest.mark.parametrize("outcome", [Outcome.SUCCESS, Outcome.COLLIDED_OBJECT, Outcome.CONTACT_MISMATCH,
+                                     Outcome.UNTOUCHED, Outcome.SLIPPED, Outcome.DROPPED, Outcome.UNSTABLE])
+def test_fast_trial_matches_the_plain_one_bit_for_bit(tmp_path, outcome):
+    box_kwargs, grasps, overrides = CASES[outcome]
+    box = make_box_object(tmp_path, **box_kwargs)
+    # the case's grasp plus a tilted, off-centre one, so that more than the axis-aligned path runs
+    tilted = Grasps.from_contacts(grasps.contacts[:, 0] + [0.0, 0.004, 0.0], grasps.contacts[:, 1] + [0.0, 0.004, 0.0],
+                                  np.array([1.25]))
+    grasps = Grasps.concatenate([grasps, tilted])
+    results = []
+    for runner_type in (SeedTrialRunner, NaiveSeedTrialRunner):
+        runner = runner_type(box, standing_pose(box), GPNET_BOX, SeedTrialConfig(**overrides), seed=3)
+        try:
+            results.append(runner.run(grasps))
+        finally:
+            runner.close()
+    fast, naive = results
+    assert fast.labels[0] == outcome.label
+    for name in TrialResults.field_names():
+        np.testing.assert_array_equal(getattr(fast, name), getattr(naive, name), err_msg=name)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -179,3 +182,72 @@ def test_gripper_without_its_finger_joints_is_a_config_error(tmp_path):
     (folder / "gripper.json").write_text(json.dumps(data))
     with World() as world, pytest.raises(ConfigError, match="thumb_joint"):
         GripperBody(world, load_gripper(folder))
+
+
+def test_one_contact_query_matches_the_per_finger_queries(tmp_path):
+    """The fused per-step queries give what per-link ``getContactPoints`` calls give, and
+    :meth:`GripperBody.symmetrise` returns the joint position both fingers are left at."""
+    spec = load_gripper("gpnet_box")
+    box = make_box_object(tmp_path, extents=(0.04, 0.04, 0.08))
+    with World(erp=0.8) as world:
+        body = world.add_object(box, standing_pose(box, x=0.01))
+        gripper = GripperBody(world, spec)
+        pose = np.eye(4)
+        pose[2, 3] = 0.06
+        gripper.teleport(pose)
+        gripper.close()
+        seen = set()
+        for _ in range(120):
+            world.step()
+            q = gripper.symmetrise()
+            np.testing.assert_array_equal(gripper.finger_positions(), [q, q])
+            assert spec.max_opening - (q + q) == gripper.opening()
+            per_link = [world.client.getContactPoints(gripper.body, body, link, -1) for link in gripper.fingers]
+            fused = gripper.finger_contact_points(body)
+            assert [list(f) for f in fused] == [list(p) for p in per_link]
+            assert gripper.any_finger_touches(body) == any(per_link)
+            np.testing.assert_array_equal(gripper.touching(body), [bool(p) for p in per_link])
+            seen.add(tuple(bool(p) for p in per_link))
+        assert (True, True) in seen and (False, False) in seen  # both cases were compared
+        # the palm pressed onto the box top (fingers open, clear of it): not a finger contact
+        pose[2, 3] = 0.05
+        gripper.release()
+        gripper.teleport(pose)
+        world.step()
+        assert any(p[3] == -1 for p in world.client.getContactPoints(gripper.body, body))
+        assert gripper.finger_contact_points(body) == ([], [])
+        assert not gripper.any_finger_touches(body)
+
+
+def test_quiet_native_output_silences_and_restores_the_descriptors(capfd):
+    from gpnet.sim.world import quiet_native_output
+
+    before = [os.fstat(fd) for fd in (1, 2)]
+    with quiet_native_output():
+        os.write(1, b"hidden-out\n")
+        os.write(2, b"hidden-err\n")
+    with pytest.raises(ZeroDivisionError):  # Python exceptions still surface ...
+        with quiet_native_output():
+            1 / 0
+    after = [os.fstat(fd) for fd in (1, 2)]  # ... and the descriptors come back anyway
+    assert all(os.path.samestat(a, b) for a, b in zip(before, after))
+    os.write(1, b"shown-out\n")
+    out, err = capfd.readouterr()
+    assert "hidden" not in out + err and "shown-out" in out
+
+
+def test_worlds_and_native_prints_stay_quiet_in_a_fresh_process():
+    """pybullet's ``build time`` banner and ``argv[0]=`` line, and C-buffered text printed
+    inside the block into a pipe, do not reach the process's output."""
+    code = ("import ctypes, sys\n"
+            "from gpnet.sim import World\n"
+            "from gpnet.sim.world import quiet_native_output\n"
+            "World().close(); World().close()\n"
+            "with quiet_native_output():\n"
+            "    ctypes.CDLL(None).printf(b'native-buffered')\n"
+            "print('python-ok')\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "python-ok" in done.stdout
+    for text in ("argv[0]=", "build time", "native-buffered"):
+        assert text not in done.stdout + done.stderr

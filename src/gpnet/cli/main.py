@@ -30,6 +30,7 @@ STAGE_MODULES = [
     "gpnet.cli.generate_cmd",
     "gpnet.cli.model_cmd",
     "gpnet.cli.evaluate_cmd",
+    "gpnet.cli.demo_cmd",
 ]
 
 

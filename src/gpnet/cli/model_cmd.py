@@ -45,6 +45,50 @@ def _read_pose(path: Path):
     return pose
 
 
+def object_view_points(object_dir: Path, view: int, seed: int = 0, view_config=None):
+    """``(P, 3)`` world-frame object cloud of view ``view`` of ``object_dir``: a prepared object
+    (rendered now, :func:`gpnet.render.run.render_view_cloud`) or a `gpnet render` folder
+    (its ``views/NNN/``, object pixels by instance mask)."""
+    from gpnet.errors import InputError
+    from gpnet.objects.prepare import METADATA_FILE
+
+    if not object_dir.is_dir():
+        raise InputError(f"--object {object_dir}: no such folder")
+    if (object_dir / METADATA_FILE).is_file():
+        from gpnet.objects import load_prepared
+        from gpnet.render.run import render_view_cloud
+
+        observed = render_view_cloud(load_prepared(object_dir), view, seed, view_config)
+        if len(observed.points) == 0:
+            raise InputError(f"--object {object_dir}: view {view} sees no object points")
+        return observed.points
+    from gpnet.render.files import read_view
+    from gpnet.render.pointcloud import object_points
+
+    folder = object_dir / "views" / f"{view:03d}"
+    if not folder.is_dir():
+        if not (object_dir / "views").is_dir():
+            raise InputError(f"--object {object_dir}: neither a prepared object (no {METADATA_FILE}) "
+                             "nor a `gpnet render` folder (no views/)")
+        n = len([p for p in (object_dir / "views").iterdir() if p.is_dir()])
+        raise InputError(f"--object {object_dir}: no view folder views/{view:03d} (it has {n} views)")
+    return object_points(read_view(folder))
+
+
+def dataset_view_points(data: Path, object_id: str, view: int):
+    """``(P, 3)`` object cloud of view ``view`` of ``object_id`` in a gpnet dataset, exactly as
+    training saw it (:meth:`gpnet.data.GraspViewDataset.observed_points`, no noise)."""
+    from gpnet.data.reader import GraspViewDataset
+    from gpnet.errors import InputError
+
+    if not (data / "objects" / f"{object_id}.h5").is_file():
+        raise InputError(f"--data {data}: no object {object_id!r} (no objects/{object_id}.h5)")
+    dataset = GraspViewDataset(data, object_ids=[object_id])
+    if not 0 <= view < len(dataset):
+        raise InputError(f"--view {view}: object {object_id!r} has {len(dataset)} views (0..{len(dataset) - 1})")
+    return dataset.observed_points(object_id, view)[0]
+
+
 def register(app: typer.Typer) -> None:
     """Add ``train`` and ``predict`` to ``app``."""
 
@@ -94,11 +138,18 @@ def register(app: typer.Typer) -> None:
         intrinsics: Optional[str] = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy in pixels (with --depth)."),
         camera_pose: Optional[Path] = typer.Option(None, "--camera-pose", help="4x4 world<-camera (OpenCV axes), .npy "
                                                    "or JSON (with --depth)."),
-        object_dir: Optional[Path] = typer.Option(None, "--object", help="A rendered object folder (`gpnet render`): "
-                                                  "uses its views/NNN/ (with --view)."),
-        view: int = typer.Option(0, "--view", min=0, help="View index inside --object."),
+        object_dir: Optional[Path] = typer.Option(None, "--object", help="A prepared object folder (`gpnet objects "
+                                                  "prepare`): view --view is rendered at its first stable pose; or a "
+                                                  "rendered folder (`gpnet render`): its views/NNN/ is used."),
+        data: Optional[Path] = typer.Option(None, "--data", help="A gpnet dataset folder: view --view of --object-id."),
+        view: int = typer.Option(0, "--view", help="View index (of --object or of --object-id in --data)."),
+        seed: int = typer.Option(0, "--seed", min=0, help="With a prepared --object: seed of the stable pose and cameras."),
+        width: int = typer.Option(320, "--width", min=1, help="With a prepared --object: image width (px; the "
+                                  "dataset factory's default)."),
+        height: int = typer.Option(240, "--height", min=1, help="With a prepared --object: image height (px)."),
         checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="Checkpoint (default: the shipped one)."),
-        object_id: Optional[str] = typer.Option(None, "--object-id", help="Id written with the grasps (default: input name)."),
+        object_id: Optional[str] = typer.Option(None, "--object-id", help="With --data: the object to predict for; "
+                                                "otherwise the id written with the grasps (default: input name)."),
         nms: bool = typer.Option(True, "--nms/--no-nms", help="Non-maximum suppression (0.04 m and 60 degrees)."),
         max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
@@ -114,13 +165,17 @@ def register(app: typer.Typer) -> None:
 
         from gpnet.errors import InputError
         from gpnet.grasp import write_grasp_sets
-        from gpnet.model.inference import PredictConfig, predict
+        from gpnet.model.inference import PredictConfig, load_model, predict
+        from gpnet.render import ViewConfig
 
-        given = [n for n, v in (("--cloud", cloud), ("--depth", depth), ("--object", object_dir)) if v is not None]
+        given = [n for n, v in (("--cloud", cloud), ("--depth", depth), ("--object", object_dir), ("--data", data))
+                 if v is not None]
         if len(given) != 1:
-            raise InputError(f"pass exactly one of --cloud, --depth, --object (got {', '.join(given) or 'none'})")
+            raise InputError(f"pass exactly one of --cloud, --depth, --object, --data (got {', '.join(given) or 'none'})")
         if out.suffix.lower() not in (".h5", ".hdf5", ".txt"):
             raise InputError(f"--out {out}: use a .h5 or .txt file name")
+        if view < 0:
+            raise InputError(f"--view must be >= 0, got {view}")
         config = PredictConfig(nms=nms, max_grasps=max_grasps)
         if cloud is not None:
             grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
@@ -138,15 +193,16 @@ def register(app: typer.Typer) -> None:
                              camera_pose=_read_pose(camera_pose), checkpoint=checkpoint, config=config, device=device)
             name = depth.stem
         else:
-            from gpnet.render.files import read_view
-            from gpnet.render.pointcloud import object_points
-
-            folder = object_dir / "views" / f"{view:03d}"
-            if not folder.is_dir():
-                raise InputError(f"--object {object_dir}: no view folder views/{view:03d}")
-            points = object_points(read_view(folder))
+            load_model(checkpoint, device)  # a missing checkpoint fails before any rendering
+            if data is not None:
+                if object_id is None:
+                    raise InputError("--data needs --object-id ID")
+                points = dataset_view_points(data, object_id, view)
+                name = object_id
+            else:
+                points = object_view_points(object_dir, view, seed, ViewConfig(width=width, height=height))
+                name = object_dir.name
             grasps = predict(points, checkpoint=checkpoint, config=config, device=device)
-            name = object_dir.name
         write_grasp_sets(out, {object_id or name: grasps})
         best = f", best score {grasps.scores[0]:.3f}" if len(grasps) else ""
         typer.echo(f"{len(grasps)} grasps{best} -> {out}")

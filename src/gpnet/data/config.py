@@ -43,7 +43,7 @@ class GenerateConfig(StageConfig):
     gripper: str = "gpnet_box"
     object: ObjectConfig = ObjectConfig()
     stable: StablePoseConfig = StablePoseConfig()
-    sampling: SamplingConfig = SamplingConfig()
+    sampling: SamplingConfig = SamplingConfig(n_pairs=60, pitches=4)  # sized for a laptop
     seed_trial: SeedTrialConfig = SeedTrialConfig()
     gpnet_trial: GpnetProtocolConfig = GpnetProtocolConfig()
     views: ViewConfig = ViewConfig(width=320, height=240)

@@ -79,14 +79,9 @@ def _trial_outcomes(prepared, pose: np.ndarray, grasps: Grasps, config: Generate
 
 
 def _write_posed_parts(parts, pose: np.ndarray, path: Path) -> None:
-    lines, offset = [], 1
-    for k, part in enumerate(parts):
-        vertices = np.asarray(part.vertices) @ pose[:3, :3].T + pose[:3, 3]
-        lines.append(f"o part_{k}")
-        lines.extend(f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in vertices)
-        lines.extend(f"f {a + offset} {b + offset} {c + offset}" for a, b, c in np.asarray(part.faces))
-        offset += len(vertices)
-    path.write_text("\n".join(lines) + "\n")
+    from gpnet.objects.urdf import write_posed_parts
+
+    write_posed_parts(parts, pose, path)
 
 
 def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | Path,

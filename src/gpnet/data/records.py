@@ -67,7 +67,9 @@ class ObjectRecord:
 
 def _versions() -> dict[str, str]:
     import h5py
-    import pybullet  # noqa: F401  (imported for its version below)
+    from gpnet.sim.world import import_pybullet
+
+    import_pybullet()  # imported (quietly) for its version below
     import trimesh
 
     import gpnet

@@ -21,11 +21,33 @@ import numpy as np
 import torch
 
 from gpnet import __version__
-from gpnet.errors import FileFormatError
+from gpnet.errors import FileFormatError, GpnetError
 from gpnet.io.atomic import atomic_path
 
 FORMAT = "gpnet-checkpoint"
 FORMAT_VERSION = 1
+
+#: The checkpoint shipped inside the package (package data ``gpnet/checkpoints/``), used
+#: whenever no checkpoint is named.
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_compact.pt"
+
+
+def resolve_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
+    """The checkpoint file to load: ``checkpoint``, or :data:`DEFAULT_CHECKPOINT` when None.
+
+    Raises:
+        FileFormatError: the named file does not exist.
+        GpnetError: no checkpoint is named and this install ships none (one line).
+    """
+    if checkpoint is not None:
+        path = Path(checkpoint)
+        if not path.is_file():
+            raise FileFormatError(f"{path}: no such checkpoint file")
+        return path
+    if not DEFAULT_CHECKPOINT.is_file():
+        raise GpnetError(f"no shipped checkpoint at {DEFAULT_CHECKPOINT}; pass --checkpoint FILE "
+                         "(train one with `gpnet train`)")
+    return DEFAULT_CHECKPOINT
 
 
 def _plain(value):

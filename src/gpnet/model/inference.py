@@ -34,15 +34,11 @@ import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
-from gpnet.errors import FileFormatError, GpnetError, InputError
+from gpnet.errors import FileFormatError, InputError
 from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
-from gpnet.model.checkpoint import load_checkpoint, model_from_checkpoint
+from gpnet.model.checkpoint import load_checkpoint, model_from_checkpoint, resolve_checkpoint
 from gpnet.model.network import GPNet, prepare_cloud
 from gpnet.model.proposals import proposal_pairs
-
-#: Where a shipped checkpoint lives inside the package.
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_default.pt"
-
 
 @dataclasses.dataclass(frozen=True)
 class PredictConfig(StageConfig):
@@ -138,19 +134,15 @@ _MODEL_CACHE: dict[tuple, GPNet] = {}
 
 
 def load_model(checkpoint: str | os.PathLike | None = None, device: str = "cpu") -> GPNet:
-    """The network of a checkpoint (default: the shipped one), cached per (path, mtime, device)."""
+    """The network of a checkpoint (default: the shipped one,
+    :data:`gpnet.model.checkpoint.DEFAULT_CHECKPOINT`), cached per (path, mtime, device)."""
     try:
         kind = torch.device(device).type
     except RuntimeError:
         raise InputError(f"device {device!r}: expected cpu, cuda or cuda:N") from None
     if kind == "cuda" and not torch.cuda.is_available():
         raise InputError(f"device {device!r}: CUDA is not available")
-    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    if checkpoint is None and not path.is_file():
-        raise GpnetError("this gpnet install has no shipped checkpoint yet; pass a checkpoint "
-                         "(train one with `gpnet train`)")
-    if not path.is_file():
-        raise FileFormatError(f"{path}: no such checkpoint file")
+    path = resolve_checkpoint(checkpoint)
     key = (str(path.resolve()), path.stat().st_mtime_ns, str(device))
     if key not in _MODEL_CACHE:
         _MODEL_CACHE.clear()

@@ -156,7 +156,9 @@ def _silenced_stdout():
 
 
 def _run_vhacd(source: str, target: str, log: str, resolution: int) -> None:
-    import pybullet
+    from gpnet.sim.world import import_pybullet
+
+    pybullet = import_pybullet()
 
     with _silenced_stdout():
         pybullet.vhacd(source, target, log, resolution=int(resolution))

@@ -46,6 +46,27 @@ def write_obj(path: str | Path, parts: list[trimesh.Trimesh], group_prefix: str 
     atomic_write_text(path, obj_text(parts, group_prefix))
 
 
+def posed_parts_obj_text(parts: list[trimesh.Trimesh], pose) -> str:
+    """OBJ text of convex ``parts`` (object frame) moved by ``pose`` ``(4, 4)`` world ← object:
+    one ``o part_<k>`` group per part, so pybullet (and GPNet's simulator, which loads a
+    mesh "as is" standing on ``z = 0``) sees the compound of the parts' hulls."""
+    pose = np.asarray(pose, dtype=np.float64)
+    lines, offset = [], 1
+    for k, part in enumerate(parts):
+        vertices = np.asarray(part.vertices, dtype=np.float64) @ pose[:3, :3].T + pose[:3, 3]
+        lines.append(f"o part_{k}")
+        lines.extend(f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in vertices)
+        lines.extend(f"f {a + offset} {b + offset} {c + offset}" for a, b, c in np.asarray(part.faces))
+        offset += len(vertices)
+    return "\n".join(lines) + "\n"
+
+
+def write_posed_parts(parts: list[trimesh.Trimesh], pose, path: str | Path) -> Path:
+    """Write :func:`posed_parts_obj_text` to ``path`` atomically; returns ``path``."""
+    atomic_write_text(path, posed_parts_obj_text(parts, pose))
+    return Path(path)
+
+
 def _vec(values) -> str:
     return " ".join(f"{float(v):.10g}" for v in values)
 

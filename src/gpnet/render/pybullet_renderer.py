@@ -149,11 +149,10 @@ class TinyRendererWorld:
     """A DIRECT pybullet world that draws :class:`RenderScene` s with the TinyRenderer."""
 
     def __init__(self) -> None:
-        import pybullet
-        from pybullet_utils import bullet_client
+        from gpnet.sim.world import direct_client, import_pybullet
 
-        self._pb = pybullet
-        self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self._pb = import_pybullet()
+        self.client = direct_client()
         self._bodies: collections.OrderedDict[tuple, dict[str, Any]] = collections.OrderedDict()
         self._table: tuple[float, tuple, int] | None = None  # (half extent, rgba, uid)
 

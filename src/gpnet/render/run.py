@@ -100,3 +100,61 @@ def render_object(prepared: Any, n_views: int, seed: int = 0, view_config: ViewC
         if progress is not None:
             progress(i + 1)
     return RenderedObject(pose=pose, pose_source=source, views=tuple(views))
+
+
+def table_scene_pose(prepared: Any, seed: int = 0) -> np.ndarray:
+    """``(4, 4)`` world ← object: the first stable pose of :func:`gpnet.sim.find_stable_poses`
+    (seeded by ``seed``), moved so the posed mesh's bounding-box centre is at ``x = y = 0``
+    — the scene frame of the dataset factory (``GenerateConfig.recentre``), where GPNet's
+    workspace crop is centred."""
+    from gpnet.data.pipeline import recentred
+    from gpnet.sim import find_stable_poses
+
+    poses = np.asarray(find_stable_poses(prepared, 1, seed), dtype=np.float64)
+    return recentred(poses, np.asarray(prepared.mesh.vertices, dtype=np.float64))[0]
+
+
+def observed_cloud(view: View, cloud_config=None) -> np.ndarray:
+    """``(P, 3)`` float64 object cloud (m, world frame) of a view, as GPNet takes it: every
+    valid pixel above the table (world ``z > table_z``) inside the workspace box — the same
+    selection as :meth:`gpnet.data.GraspViewDataset.observed_points` (no instance mask)."""
+    from gpnet.render.pointcloud import CloudConfig, object_points, workspace_mask
+
+    cloud_config = cloud_config or CloudConfig()
+    points = object_points(view, method="table", table_z=cloud_config.table_z)
+    return points[workspace_mask(points, cloud_config)]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ObservedView:
+    """One rendered view of a prepared object at its scene pose, and its object cloud.
+
+    Attributes:
+        pose: ``(4, 4)`` world ← object scene pose.
+        index: the view's index ``N``.
+        view: the rendered :class:`View` (its ``camera`` included).
+        points: ``(P, 3)`` float64 object cloud (m, world frame), see :func:`observed_cloud`.
+    """
+
+    pose: np.ndarray
+    index: int
+    view: View
+    points: np.ndarray
+
+
+def render_view_cloud(prepared: Any, view_index: int, seed: int = 0, view_config: ViewConfig | None = None,
+                      render_config: RenderConfig | None = None, cloud_config=None, pose=None) -> ObservedView:
+    """Render view ``view_index`` of ``prepared`` and take its object cloud.
+
+    The scene pose is :func:`table_scene_pose` (unless ``pose`` is given); camera ``N`` is
+    ``sample_cameras(N + 1, default_rng(seed), view_config)[N]``, so a (seed, N) pair always
+    names the same camera.  Depth noise follows ``render_config.noise`` (seeded by ``seed``).
+    """
+    if isinstance(view_index, bool) or not isinstance(view_index, (int, np.integer)) or view_index < 0:
+        raise InputError(f"view index must be a non-negative integer, got {view_index!r}")
+    view_config = view_config or ViewConfig()
+    pose = table_scene_pose(prepared, seed) if pose is None else np.asarray(pose, dtype=np.float64)
+    camera = sample_cameras(int(view_index) + 1, np.random.default_rng(seed), view_config)[int(view_index)]
+    view = render_view(scene_from_prepared(prepared, pose), camera, render_config or RenderConfig(),
+                       np.random.default_rng([seed, int(view_index)]))
+    return ObservedView(pose=pose, index=int(view_index), view=view, points=observed_cloud(view, cloud_config))

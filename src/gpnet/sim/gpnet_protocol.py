@@ -72,13 +72,11 @@ Units: metres, seconds, kilograms; poses in the object/world frame (plane ``z = 
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import enum
 import math
 import os
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 from typing import Callable
@@ -89,6 +87,7 @@ from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
 from gpnet.grasp import CentreConvention, Grasps
 from gpnet.sim.gpnet_object import GPNET_MASS_PER_VOLUME, GpnetObject, load_gpnet_object, write_gpnet_object_urdf
+from gpnet.sim.world import direct_client, import_pybullet
 
 #: The original simulator's gripper body (URDF), shipped as package data.
 GPNET_GRIPPER_URDF = Path(__file__).resolve().parents[1] / "grippers" / "gpnet_original" / "gripper.urdf"
@@ -242,25 +241,6 @@ class GpnetTrialResults:
         return {s.label: int(np.sum(self.status == int(s))) for s in GpnetStatus}
 
 
-@contextlib.contextmanager
-def _quiet_c_stdout():
-    """Silence C-level stdout (pybullet prints ``argv[0]=`` on every connect)."""
-    try:
-        saved = os.dup(1)
-    except OSError:  # no usable fd 1 (embedded interpreters): print as it may
-        yield
-        return
-    sys.stdout.flush()
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
 class _Timeout(Exception):
     """A closing sub-phase or the lift ran past ``max_phase_steps``."""
 
@@ -277,10 +257,8 @@ class GpnetWorld:
 
     def __init__(self, mesh_path: str | os.PathLike, config: GpnetProtocolConfig | None = None,
                  gpnet_object: GpnetObject | None = None) -> None:
-        with _quiet_c_stdout():  # pybullet prints its build time on import
-            import pybullet
-            import pybullet_data
-            from pybullet_utils.bullet_client import BulletClient
+        pybullet = import_pybullet()  # quietly: it prints its build time on import
+        import pybullet_data
 
         self.config = config = config or GpnetProtocolConfig()
         self.object = gpnet_object or load_gpnet_object(mesh_path, config.mass_per_volume)
@@ -289,8 +267,7 @@ class GpnetWorld:
         try:
             urdf = write_gpnet_object_urdf(self.object, self._scratch)
             self._pb = pybullet
-            with _quiet_c_stdout():
-                self.client = client = BulletClient(connection_mode=pybullet.DIRECT)
+            self.client = client = direct_client()
             client.setPhysicsEngineParameter(fixedTimeStep=config.time_step,
                                              numSolverIterations=config.solver_iterations,
                                              deterministicOverlappingPairs=int(config.deterministic_pairs))

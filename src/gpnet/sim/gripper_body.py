@@ -39,7 +39,7 @@ import numpy as np
 
 from gpnet.errors import ConfigError
 from gpnet.gripper import GripperSpec
-from gpnet.sim.world import World, invert_pose, pose_tuple
+from gpnet.sim.world import World, invert_pose, pose_tuple, raw_call
 
 #: gear-constraint correction (fraction of the position error fixed per step)
 _GEAR_ERP = 0.8
@@ -92,6 +92,12 @@ class GripperBody:
                 self.body, self.joints[0], self.body, self.joints[1], world.pb.JOINT_GEAR, [1, 0, 0],
                 parentFramePosition=[0, 0, 0], childFramePosition=[0, 0, 0])
             c.changeConstraint(self.gear, gearRatio=-1.0, maxForce=float(gear_force), erp=_GEAR_ERP)
+        # per-step calls bound once (BulletClient looks every call up and wraps it anew)
+        self._get_joint_states = raw_call(c, "getJointStates")
+        self._reset_joint_state = raw_call(c, "resetJointState")
+        self._get_contact_points = raw_call(c, "getContactPoints")
+        self._change_constraint = raw_call(c, "changeConstraint")
+        self._finger_links = frozenset(self.fingers)
         self.release()
 
     # ----------------------------------------------------------------- placement
@@ -112,7 +118,7 @@ class GripperBody:
     def move_to_raw(self, position, orientation_xyzw) -> None:
         """:meth:`move_to` with a position ``[3]`` and a pybullet quaternion ``[x, y, z, w]``
         (for trajectories converted in one batch)."""
-        self.world.client.changeConstraint(self.constraint, position, orientation_xyzw, maxForce=self.hold_force)
+        self._change_constraint(self.constraint, position, orientation_xyzw, maxForce=self.hold_force)
 
     def pose(self) -> np.ndarray:
         return self.world.pose(self.body)
@@ -139,17 +145,19 @@ class GripperBody:
         self.world.client.setJointMotorControlArray(
             self.body, self.joints, self.world.pb.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
 
-    def symmetrise(self) -> None:
-        """Set both finger joints to their mean position and velocity (exact symmetry)."""
-        c = self.world.client
-        (q0, v0, *_), (q1, v1, *_) = c.getJointStates(self.body, self.joints)
+    def symmetrise(self) -> float:
+        """Set both finger joints to their mean position and velocity (exact symmetry);
+        returns that common joint position ``q`` (m), so that right after it the opening is
+        ``max_opening − 2q`` without another query."""
+        (q0, v0, *_), (q1, v1, *_) = self._get_joint_states(self.body, self.joints)
         q, v = 0.5 * (q0 + q1), 0.5 * (v0 + v1)
-        c.resetJointState(self.body, self.joints[0], q, v)
-        c.resetJointState(self.body, self.joints[1], q, v)
+        self._reset_joint_state(self.body, self.joints[0], q, v)
+        self._reset_joint_state(self.body, self.joints[1], q, v)
+        return q
 
     def finger_positions(self) -> np.ndarray:
         """``(2,)`` joint positions (m; 0 = open, growing while closing)."""
-        states = self.world.client.getJointStates(self.body, self.joints)
+        states = self._get_joint_states(self.body, self.joints)
         return np.array([s[0] for s in states])
 
     def finger_velocities(self) -> np.ndarray:
@@ -166,21 +174,33 @@ class GripperBody:
         return bool(np.any(self.finger_positions() >= np.asarray(self.finger_travel) - margin))
 
     # ----------------------------------------------------------------- contacts
+    def finger_contact_points(self, body: int) -> tuple[list, list]:
+        """Per finger, pybullet's raw contact-point tuples with ``body``'s base link from the
+        last step (one query for both fingers, in pybullet's order; tuples as
+        ``getContactPoints`` returns them, the gripper as body A)."""
+        left, right = self.fingers
+        first, second = [], []
+        for point in self._get_contact_points(self.body, body):
+            if point[4] == -1:
+                if point[3] == left:
+                    first.append(point)
+                elif point[3] == right:
+                    second.append(point)
+        return first, second
+
+    def any_finger_touches(self, body: int) -> bool:
+        """Does either finger touch ``body``'s base link (contacts of the last step)?"""
+        links = self._finger_links
+        return any(point[3] in links and point[4] == -1 for point in self._get_contact_points(self.body, body))
+
     def touching(self, body: int) -> np.ndarray:
         """``(2,)`` bool: does each finger touch ``body`` (contacts of the last step)?"""
-        c = self.world.client
-        return np.array([bool(c.getContactPoints(self.body, body, link, -1)) for link in self.fingers])
+        return np.array([bool(points) for points in self.finger_contact_points(body)])
 
     def contacts(self, body: int) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per finger, its contact points on ``body`` ``(k, 3)`` (m, world) and their normal
         forces ``(k,)`` (N) from the last step; ``k = 0`` for a finger without contact."""
-        c = self.world.client
-        out = []
-        for link in self.fingers:
-            points = c.getContactPoints(self.body, body, link, -1)
-            out.append((np.array([p[6] for p in points], dtype=np.float64).reshape(-1, 3),  # on B = body
-                        np.array([p[9] for p in points], dtype=np.float64)))
-        return out
+        return contact_arrays(self.finger_contact_points(body))
 
     def contact_points(self, body: int) -> np.ndarray:
         """``(2, 3)`` normal-force-weighted mean contact point on ``body`` per finger (m,
@@ -197,6 +217,13 @@ def parking_pose() -> np.ndarray:
     pose = np.eye(4)
     pose[2, 3] = 10.0
     return pose
+
+
+def contact_arrays(per_finger) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Raw pybullet contact tuples per finger → (points on body B ``(k, 3)`` (m, world),
+    normal forces ``(k,)`` (N)) per finger."""
+    return [(np.array([p[6] for p in points], dtype=np.float64).reshape(-1, 3),  # on B = the object
+             np.array([p[9] for p in points], dtype=np.float64)) for points in per_finger]
 
 
 def mean_contact_points(contacts: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

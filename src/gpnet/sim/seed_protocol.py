@@ -68,9 +68,9 @@ from gpnet.config import StageConfig, require, require_non_negative, require_pos
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps
 from gpnet.gripper import GripperSpec
-from gpnet.sim.gripper_body import GripperBody, mean_contact_points
+from gpnet.sim.gripper_body import GripperBody, contact_arrays, mean_contact_points
 from gpnet.sim.outcomes import Outcome, TrialResults
-from gpnet.sim.world import World, invert_pose, pose_tuples
+from gpnet.sim.world import World, invert_pose, pose_tuples, raw_call
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,6 +248,14 @@ class SeedTrialRunner:
         self.offsets = approach_offsets(self.config)
         self._max_linear_sq = self.config.max_linear_velocity ** 2
         self._max_angular_sq = self.config.max_angular_velocity ** 2
+        # per-step queries bound once (BulletClient looks every call up and wraps it anew)
+        self._base_velocity = raw_call(self.world.client, "getBaseVelocity")
+        self._reset_base_pose = raw_call(self.world.client, "resetBasePositionAndOrientation")
+        self._settle_steps = self.config.steps(self.config.settle_time) if self.config.settle_time else 0
+        self._close_steps = self.config.steps(self.config.close_time)
+        self._drop_steps = self.config.steps(self.config.drop_time)
+        travel = np.asarray(self.gripper.finger_travel, dtype=np.float64)
+        self._closed_at = float(np.min(travel - 1e-4))  # GripperBody.fully_closed's margin
 
     def close(self) -> None:
         self.world.close()
@@ -280,48 +288,53 @@ class SeedTrialRunner:
 
     def _trial_steps(self, pose, candidate, width, record) -> Outcome:
         cfg, world, gripper, obj = self.config, self.world, self.gripper, self.object
-        # 2. kinematic approach check, gripper fully open
+        # 2. kinematic approach check, gripper fully open: only the base moves along the path
+        # (fingers open, velocities and constraint target do not matter to closest points;
+        # the teleport to the grasp pose below resets all of them)
         path = np.tile(pose, (len(self.offsets), 1, 1))
         path[:, :3, 3] += self.offsets[:, None] * pose[:3, 2]
-        depth_ground, depth_object = [], []
-        for target in path:
-            gripper.teleport(target)
-            depth_ground.append(world.penetration(gripper.body, world.plane))
-            depth_object.append(world.penetration(gripper.body, obj))
-        if max(depth_ground) > cfg.ground_tolerance:
+        positions, orientations = pose_tuples(path @ world.inertial_offset(gripper.body))
+        gripper.teleport(path[0])
+        depth_ground = depth_object = 0.0
+        for position, orientation in zip(positions.tolist(), orientations.tolist()):
+            self._reset_base_pose(gripper.body, position, orientation)
+            depth_ground = max(depth_ground, world.penetration(gripper.body, world.plane))
+            depth_object = max(depth_object, world.penetration(gripper.body, obj))
+        if depth_ground > cfg.ground_tolerance:
             return Outcome.COLLIDED_GROUND
-        if max(depth_object) > cfg.object_tolerance:
+        if depth_object > cfg.object_tolerance:
             return Outcome.COLLIDED_OBJECT
         # 3. close
         gripper.teleport(pose)
         gripper.close()
-        settle_steps = cfg.steps(cfg.settle_time) if cfg.settle_time else 0
+        settle_steps, closed_at, max_opening = self._settle_steps, self._closed_at, self.spec.max_opening
+        settle_change = cfg.settle_speed * max(cfg.settle_time, cfg.time_step)
         touched_since = None
-        found = [(np.zeros((0, 3)), np.zeros(0))] * 2
+        found: tuple[list, list] = ([], [])
         openings: list[float] = []  # since both fingers touch
-        for step in range(cfg.steps(cfg.close_time)):
-            self._step(record)
-            found = gripper.contacts(obj)
-            if not (len(found[0][0]) and len(found[1][0])):
+        q = 0.0
+        for step in range(self._close_steps):
+            q = self._step(record)  # both fingers at joint position q after the step
+            found = gripper.finger_contact_points(obj)
+            if not (found[0] and found[1]):
                 touched_since = None
                 openings.clear()
-                if gripper.fully_closed():
-                    record["opening"] = gripper.opening()
+                if q >= closed_at:
+                    record["opening"] = max_opening - (q + q)
                     return Outcome.UNTOUCHED
                 continue
             if touched_since is None:
                 touched_since = step
-            openings.append(gripper.opening())
+            openings.append(max_opening - (q + q))
             # settled: the opening's mean speed over the settle window (not the joints'
             # reported velocities, which carry the solver's penetration correction)
-            if len(openings) > settle_steps and \
-                    abs(openings[-1] - openings[-1 - settle_steps]) <= cfg.settle_speed * max(cfg.settle_time, cfg.time_step):
+            if len(openings) > settle_steps and abs(openings[-1] - openings[-1 - settle_steps]) <= settle_change:
                 break
-        record["opening"] = gripper.opening()
+        record["opening"] = max_opening - (q + q)
         if touched_since is None:
             return Outcome.UNTOUCHED
         # 4. compare with the candidate, carried along with the object since the spawn
-        record["contacts"][...] = mean_contact_points(found)
+        record["contacts"][...] = mean_contact_points(contact_arrays(found))
         moved = world.pose(obj) @ self.object_start_inverse
         to_gripper = invert_pose(gripper.pose()) @ moved
         candidate_local = candidate @ to_gripper[:3, :3].T + to_gripper[:3, 3]
@@ -330,35 +343,38 @@ class SeedTrialRunner:
             return Outcome.CONTACT_MISMATCH
         held_at = self._object_in_gripper()
         # 5. lift and shake
-        drop_steps = cfg.steps(cfg.drop_time)
+        drop_steps = self._drop_steps
         untouched = 0
+        touches, move = gripper.any_finger_touches, gripper.move_to_raw
         positions, orientations = pose_tuples(shake_trajectory(pose, cfg, self.shake_direction))
         for position, orientation in zip(positions.tolist(), orientations.tolist()):
-            gripper.move_to_raw(position, orientation)
-            self._step(record)
-            untouched = 0 if gripper.touching(obj).any() else untouched + 1
+            move(position, orientation)
+            q = self._step(record)
+            untouched = 0 if touches(obj) else untouched + 1
             if untouched >= drop_steps:
-                record["opening"] = gripper.opening()
+                record["opening"] = max_opening - (q + q)
                 return Outcome.DROPPED
         # 6. judge
-        record["opening"] = gripper.opening()
+        record["opening"] = max_opening - (q + q)
         record["slip"] = float(np.linalg.norm(self._object_in_gripper() - held_at))
-        if not gripper.touching(obj).all():
+        if not all(gripper.finger_contact_points(obj)):
             return Outcome.DROPPED
         return Outcome.SUCCESS if record["slip"] <= cfg.slip_tolerance else Outcome.SLIPPED
 
-    def _step(self, record: dict) -> None:
-        """One physics step, then the blow-up check (plain floats: this runs every step)."""
+    def _step(self, record: dict) -> float:
+        """One physics step, the finger projection, then the blow-up check (plain floats:
+        this runs every step); returns both fingers' joint position after the projection."""
         self.world.step()
-        self.gripper.symmetrise()
+        q = self.gripper.symmetrise()
         record["steps"] += 1
-        velocity = self.world.client.getBaseVelocity
+        velocity = self._base_velocity
         for body in (self.object, self.gripper.body):
             (vx, vy, vz), (wx, wy, wz) = velocity(body)
             # written as "not <=" so that NaN fails too
             if not (vx * vx + vy * vy + vz * vz <= self._max_linear_sq
                     and wx * wx + wy * wy + wz * wz <= self._max_angular_sq):
                 raise _Unstable
+        return q
 
     def _object_in_gripper(self) -> np.ndarray:
         """``(3,)`` the object's centre of mass in the gripper frame (m)."""

@@ -26,17 +26,101 @@ frame* (for a prepared object: the object frame; for a gripper: the gripper fram
 :mod:`gpnet.grasp`).  pybullet itself reports the base's *inertial* frame; the conversion is
 done here, once, per body.  The support plane is ``z = 0``, gravity along −Z.  Metres,
 seconds, kilograms.
+
+Quiet: pybullet's native code prints ``pybullet build time: ...`` (stderr) when the module
+is first imported and ``argv[0]=`` (stdout) on every ``BulletClient`` connect; that flood
+would drown ``gpnet generate``'s progress bars.  :func:`quiet_native_output` silences the
+process's C-level stdout and stderr around such calls, and :func:`import_pybullet` and
+:func:`direct_client` are the one place every gpnet module imports pybullet and opens a
+DIRECT client through.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
+import os
+import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from gpnet.errors import InputError, MeshError
 from gpnet.grasp.frames import matrix_to_quaternion, quaternion_to_matrix
+
+
+def _flush_native_stdio() -> None:
+    """Flush C stdio's buffers (text printed natively into a pipe waits there otherwise,
+    and would come out after the file descriptors are restored)."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no libc symbols to reach (unusual platforms)
+        pass
+
+
+@contextlib.contextmanager
+def quiet_native_output() -> Iterator[None]:
+    """Send file descriptors 1 and 2 (C-level stdout and stderr) to ``/dev/null`` inside the
+    block, for native libraries that print unasked (pybullet).
+
+    Python exceptions raised inside still propagate (only their text written to the fds
+    *inside* the block would be lost, and exceptions are printed after it unwinds); the
+    descriptors are restored on every exit path.  Process-wide: other threads' output
+    during the block is silenced too, so keep blocks short.  Where the descriptors cannot
+    be duplicated (no fd 1/2), the block runs unsilenced.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, ValueError, OSError):
+            pass
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        yield
+        return
+    saved: list[tuple[int, int]] = []
+    try:
+        for fd in (1, 2):
+            try:
+                saved.append((fd, os.dup(fd)))
+            except OSError:  # this descriptor is not open: nothing to silence
+                continue
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        _flush_native_stdio()
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+def import_pybullet():
+    """The ``pybullet`` module, imported without its native ``build time`` banner."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    with quiet_native_output():
+        import pybullet
+    return pybullet
+
+
+def direct_client():
+    """A new ``pybullet_utils.bullet_client.BulletClient`` in DIRECT mode, connected without
+    pybullet's native ``argv[0]=`` line."""
+    pybullet = import_pybullet()
+    from pybullet_utils.bullet_client import BulletClient
+
+    with quiet_native_output():
+        return BulletClient(connection_mode=pybullet.DIRECT)
+
+
+def raw_call(client, name: str):
+    """``pybullet.<name>`` bound to ``client``'s physics server, without
+    :class:`BulletClient`'s per-call attribute lookup (for calls made every step)."""
+    return functools.partial(getattr(sys.modules["pybullet"], name), physicsClientId=client._client)
 
 
 def pose_matrix(position, quaternion_xyzw) -> np.ndarray:
@@ -91,8 +175,7 @@ class World:
     def __init__(self, seed: int = 0, gui: bool = False, time_step: float = 1.0 / 240.0,
                  solver_iterations: int = 50, gravity: float = 9.81, plane_friction: float = 1.0,
                  erp: float | None = None) -> None:
-        import pybullet
-        from pybullet_utils.bullet_client import BulletClient
+        pybullet = import_pybullet()
 
         if not (np.isfinite(time_step) and time_step > 0):
             raise InputError(f"World: time_step must be > 0, got {time_step!r}")
@@ -100,7 +183,13 @@ class World:
         self.rng = np.random.default_rng(seed)
         self.time_step = float(time_step)
         self.pb = pybullet
-        self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        if gui:
+            from pybullet_utils.bullet_client import BulletClient
+
+            self.client = BulletClient(connection_mode=pybullet.GUI)
+        else:
+            self.client = direct_client()
+        self._step_simulation = raw_call(self.client, "stepSimulation")
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=self.time_step, numSolverIterations=int(solver_iterations),
             deterministicOverlappingPairs=1)
@@ -182,8 +271,9 @@ class World:
     # ----------------------------------------------------------------- time and state
     def step(self, n: int = 1) -> None:
         """Advance the simulation by ``n`` fixed steps."""
+        step = self._step_simulation
         for _ in range(int(n)):
-            self.client.stepSimulation()
+            step()
         self.steps_taken += int(n)
 
     def save(self) -> int:

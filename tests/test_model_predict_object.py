@@ -1,0 +1,179 @@
+"""``gpnet predict`` on a prepared object (rendered now) and on a dataset object, the shared
+view-cloud function of the render stage, and the default-checkpoint resolution."""
+
+import numpy as np
+import pytest
+import torch
+
+import gpnet
+from gpnet.cli.main import main
+from gpnet.errors import GpnetError
+from gpnet.grasp import read_gpnet_text, read_grasp_sets
+from gpnet.model.checkpoint import save_checkpoint
+from gpnet.model.inference import predict
+from gpnet.model.network import GPNet, GPNetConfig
+from gpnet.render import CloudConfig, ViewConfig, sample_cameras
+
+SMALL = ViewConfig(width=160, height=120)
+SIZE = ["--width", "160", "--height", "120"]
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, GPNet(GPNetConfig.tiny()))  # untrained: only the plumbing is tested
+    return path
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    from gpnet.objects import prepare_object
+    from gpnet.objects.bundled import bundled_objects
+
+    root = tmp_path_factory.mktemp("objects")
+    sources = bundled_objects(root / "sources", count=1, seed=0)  # box-s0-000
+    return prepare_object(sources / "box-s0-000.obj", root / "prepared", object_id="box-s0-000")
+
+
+@pytest.fixture(scope="module")
+def observed(prepared):
+    from gpnet.render.run import render_view_cloud
+
+    return render_view_cloud(prepared, 1, 0, SMALL)
+
+
+def test_view_cloud_is_the_recentred_scene_seen_by_camera_n(prepared, observed):
+    from gpnet.render.run import render_view_cloud
+
+    world = np.asarray(prepared.mesh.vertices) @ observed.pose[:3, :3].T + observed.pose[:3, 3]
+    np.testing.assert_allclose(0.5 * (world.min(0) + world.max(0))[:2], 0.0, atol=1e-9)  # recentred
+    assert abs(world[:, 2].min()) < 0.005                                                 # resting on z = 0
+    camera = sample_cameras(2, np.random.default_rng(0), SMALL)[1]
+    np.testing.assert_allclose(observed.view.camera.extrinsics, camera.extrinsics)
+    pts = observed.points
+    cloud = CloudConfig()
+    assert len(pts) > 50 and pts.shape[1] == 3
+    assert np.all(pts[:, 2] > cloud.table_z)
+    assert np.all((pts >= np.asarray(cloud.workspace_min)) & (pts <= np.asarray(cloud.workspace_max)))
+    # the cloud lies on the posed object: every point is within 3 mm of its bounding box
+    lo, hi = world.min(0) - 0.003, world.max(0) + 0.003
+    assert np.all((pts >= lo) & (pts <= hi))
+    again = render_view_cloud(prepared, 1, 0, SMALL)
+    assert np.array_equal(again.points, pts)
+    other = render_view_cloud(prepared, 0, 0, SMALL)
+    assert not np.array_equal(other.view.camera.extrinsics, observed.view.camera.extrinsics)
+
+
+def test_cli_predict_prepared_object_writes_gpnet_text(tmp_path, ckpt, prepared, observed):
+    out = tmp_path / "grasps.txt"
+    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(ckpt),
+                 "--out", str(out)]) == 0
+    sets = read_gpnet_text(out)
+    assert list(sets) == [prepared.root.name]
+    direct = predict(observed.points, checkpoint=ckpt)
+    assert len(direct) > 0
+    got = sets[prepared.root.name]
+    assert len(got) == len(direct)
+    np.testing.assert_allclose(got.centres, direct.centres, atol=1e-9)
+    np.testing.assert_allclose(np.abs(np.einsum("nij,nij->n", got.rotations, direct.rotations)), 3.0, atol=1e-6)
+    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(ckpt),
+                 "--object-id", "renamed", "--max-grasps", "3", "--out", str(tmp_path / "g.h5")]) == 0
+    h5 = read_grasp_sets(tmp_path / "g.h5")
+    assert list(h5) == ["renamed"] and len(h5["renamed"]) == min(3, len(direct))
+    np.testing.assert_allclose(h5["renamed"].centres, direct.centres[:3], atol=1e-9)
+
+
+def _record_of_view(object_id, observed, prepared):
+    """A dataset record holding one rendered view (no grasps needed for predict)."""
+    from gpnet.data.records import ObjectRecord
+
+    view = observed.view
+    cam = view.camera
+    h, w = cam.intrinsics.shape
+    empty = np.zeros((0, 3))
+    return ObjectRecord(
+        object_id=object_id, seed=0, config={}, config_sha256="x", protocol="gpnet", outcome_names={0: "success"},
+        object_attrs={"mass": 0.1, "com": np.zeros(3), "inertia": np.eye(3) * 1e-4, "friction": 0.5,
+                      "spinning_friction": 0.0, "rolling_friction": 0.0, "density": 2000.0, "scale": 1.0,
+                      "source": "box.obj", "source_sha256": "f" * 64},
+        vertices=np.asarray(prepared.mesh.vertices), faces=np.asarray(prepared.mesh.faces),
+        scene_poses=observed.pose[None],
+        candidates={"scene": np.zeros(0, np.int32), "centres": empty, "quaternions": np.zeros((0, 4)),
+                    "widths": np.zeros(0), "pitches": np.zeros(0), "contacts": np.zeros((0, 2, 3)),
+                    "normals": np.zeros((0, 2, 3)), "pair": np.zeros(0, np.int64), "epsilon": np.zeros(0),
+                    "outcome": np.zeros(0, np.int8), "success": np.zeros(0, bool)},
+        views={"scene": np.zeros(1, np.int32),
+               "intrinsics": np.array([[cam.intrinsics.fx, cam.intrinsics.fy, cam.intrinsics.cx, cam.intrinsics.cy]]),
+               "extrinsics": np.asarray(cam.extrinsics)[None], "depth": np.asarray(view.depth)[None],
+               "rgb": np.asarray(view.rgb)[None], "mask": np.asarray(view.mask, np.int16)[None]},
+        image_size=(w, h), versions={"gpnet": "test"})
+
+
+def test_cli_predict_dataset_view_matches_the_rendered_cloud(tmp_path, ckpt, prepared, observed, capsys):
+    from gpnet.data.records import write_record
+
+    data = tmp_path / "ds"
+    write_record(data / "objects" / "box.h5", _record_of_view("box", observed, prepared))
+    out = tmp_path / "d.txt"
+    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "0", "--checkpoint", str(ckpt),
+                 "--out", str(out)]) == 0
+    direct = predict(observed.points, checkpoint=ckpt)
+    got = read_gpnet_text(out)["box"]
+    assert len(got) == len(direct) > 0
+    np.testing.assert_allclose(got.centres, direct.centres, atol=1e-6)
+    capsys.readouterr()
+    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "1", "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "e.txt")]) == 1
+    assert "has 1 views" in capsys.readouterr().err
+    assert main(["predict", "--data", str(data), "--object-id", "nope", "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "e.txt")]) == 1
+    assert "no object 'nope'" in capsys.readouterr().err
+    assert main(["predict", "--data", str(data), "--checkpoint", str(ckpt), "--out", str(tmp_path / "e.txt")]) == 1
+    assert "--object-id" in capsys.readouterr().err
+    assert not (tmp_path / "e.txt").exists()
+
+
+def test_bad_view_and_bad_folder_give_one_line_errors(tmp_path, ckpt, prepared, capsys):
+    assert main(["predict", "--object", str(prepared.root), "--view", "-1", "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "x.txt")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "--view" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "empty").mkdir()
+    assert main(["predict", "--object", str(tmp_path / "empty"), "--checkpoint", str(ckpt),
+                 "--out", str(tmp_path / "x.txt")]) == 1
+    assert "neither a prepared object" in capsys.readouterr().err
+    assert not (tmp_path / "x.txt").exists()
+
+
+def test_default_checkpoint_is_used_and_its_absence_is_one_clear_error(tmp_path, ckpt, prepared, observed,
+                                                                       monkeypatch, capsys):
+    import gpnet.model.checkpoint as checkpoint
+
+    monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", tmp_path / "missing" / "gpnet_compact.pt")
+    with pytest.raises(GpnetError, match="no shipped checkpoint"):
+        gpnet.predict(observed.points)
+    assert main(["predict", "--object", str(prepared.root), "--out", str(tmp_path / "x.txt")]) == 1
+    err = capsys.readouterr().err
+    assert "no shipped checkpoint" in err and "--checkpoint" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.txt").exists()
+    with pytest.raises(GpnetError, match="no such checkpoint"):
+        gpnet.predict(observed.points, checkpoint=tmp_path / "other.pt")
+    monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", ckpt)
+    np.testing.assert_array_equal(gpnet.predict(observed.points).centres,
+                                  gpnet.predict(observed.points, checkpoint=ckpt).centres)
+
+
+def test_shipped_checkpoint_path_is_package_data():
+    import gpnet.model.checkpoint as checkpoint
+
+    assert checkpoint.DEFAULT_CHECKPOINT.name == "gpnet_compact.pt"
+    assert checkpoint.DEFAULT_CHECKPOINT.parent == __import__("pathlib").Path(gpnet.__file__).parent / "checkpoints"
