@@ -32,3 +32,28 @@ def shared_dir() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread: faster and steadier than two on a shared 2-core machine."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory) -> Path:
+    """An untrained ``GPNetConfig.tiny()`` checkpoint: tests of the plumbing, not the numbers."""
+    import torch
+
+    from gpnet.model.checkpoint import save_checkpoint
+    from gpnet.model.network import GPNet, GPNetConfig
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, GPNet(GPNetConfig.tiny()))
+    return path

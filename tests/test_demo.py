@@ -5,32 +5,21 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from gpnet.cli.main import main
 from gpnet.evaluate.rule import top_k_counts
 from gpnet.grasp import read_gpnet_text, read_grasp_sets
-from gpnet.model.checkpoint import save_checkpoint
-from gpnet.model.network import GPNet, GPNetConfig
 
 SMALL = ["--width", "160", "--height", "120"]
 MUG = "mug-s0-000"
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, GPNet(GPNetConfig.tiny()))  # untrained: the plumbing, not the numbers
-    return path
+def ckpt(tiny_checkpoint):
+    return tiny_checkpoint
 
 
 @pytest.fixture(scope="module")

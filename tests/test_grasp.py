@@ -26,7 +26,6 @@ from gpnet.grasp import (
     read_gpnet_text,
     read_grasp_sets,
     rotation_distance,
-    rotations_from_axis_pitch,
     write_acronym_h5,
     write_gpnet_text,
     write_grasp_sets,

@@ -9,28 +9,18 @@ import torch
 import gpnet
 from gpnet.errors import FileFormatError, InputError
 from gpnet.grasp import Grasps, pairwise_centre_distance, pairwise_rotation_distance, read_grasp_sets
-from gpnet.model.checkpoint import save_checkpoint
 from gpnet.model.inference import PredictConfig, nms, points_from_depth, predict, read_cloud
-from gpnet.model.network import GPNet, GPNetConfig
 from gpnet.model.synthetic import synthetic_view
 
 ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, GPNet(GPNetConfig.tiny()))
-    return path
+def ckpt(tiny_checkpoint):
+    return tiny_checkpoint
 
 
 @pytest.fixture(scope="module")

@@ -13,13 +13,7 @@ from gpnet.model.proposals import disc_neighbourhood, disc_neighbourhood_naive, 
 from gpnet.model.synthetic import synthetic_view
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One torch thread: faster and steadier than two on a shared 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

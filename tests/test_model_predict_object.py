@@ -3,35 +3,24 @@ view-cloud function of the render stage, and the default-checkpoint resolution."
 
 import numpy as np
 import pytest
-import torch
 
 import gpnet
 from gpnet.cli.main import main
 from gpnet.errors import GpnetError
 from gpnet.grasp import read_gpnet_text, read_grasp_sets
-from gpnet.model.checkpoint import save_checkpoint
 from gpnet.model.inference import predict
-from gpnet.model.network import GPNet, GPNetConfig
 from gpnet.render import CloudConfig, ViewConfig, sample_cameras
 
 SMALL = ViewConfig(width=160, height=120)
 SIZE = ["--width", "160", "--height", "120"]
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, GPNet(GPNetConfig.tiny()))  # untrained: only the plumbing is tested
-    return path
+def ckpt(tiny_checkpoint):
+    return tiny_checkpoint
 
 
 @pytest.fixture(scope="module")

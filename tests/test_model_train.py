@@ -24,13 +24,7 @@ TINY = GPNetConfig.tiny()
 FAST = dict(proposals_per_view=128, grasps_per_view=64, lr=3e-3, checkpoint_every=1000)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One torch thread: faster and steadier than two on a shared 2-core machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -29,8 +29,6 @@ class GenerateConfig(StageConfig):
         views_per_scene: rendered views per scene.
         protocol: physics annotation protocol, ``seed`` (shake test) or ``gpnet``.
         dedup_distance: clean-up centre threshold (m); dedup_angle_deg: orientation threshold (°).
-        recentre: translate each scene so the object's bounding-box centre is at x = y = 0
-            (the network's workspace crop is centred there).
     """
 
     seed: int = 0
@@ -39,7 +37,6 @@ class GenerateConfig(StageConfig):
     protocol: str = "seed"
     dedup_distance: float = 0.004
     dedup_angle_deg: float = 10.0
-    recentre: bool = True
     gripper: str = "gpnet_box"
     object: ObjectConfig = ObjectConfig()
     stable: StablePoseConfig = StablePoseConfig()

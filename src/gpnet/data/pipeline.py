@@ -47,16 +47,6 @@ class StageTimer:
             self.seconds[stage] += time.perf_counter() - start
 
 
-def recentred(poses: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Translate scene poses ``(S, 4, 4)`` so the posed mesh's bbox centre has x = y = 0."""
-    out = poses.copy()
-    for s in range(len(out)):
-        world = vertices @ out[s, :3, :3].T + out[s, :3, 3]
-        centre = 0.5 * (world.min(0) + world.max(0))
-        out[s, :2, 3] -= centre[:2]
-    return out
-
-
 def _trial_outcomes(prepared, pose: np.ndarray, grasps: Grasps, config: GenerateConfig, gripper, seed: int):
     """Outcome codes ``(M,)`` int8, success ``(M,)`` bool and the protocol's code names."""
     if config.protocol == "seed":
@@ -104,9 +94,8 @@ def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | 
         prepared = prepare_object(mesh_path, prepared_root, config.object, object_id=object_id)
         mesh = prepared.mesh
     with timer("stable_poses"):
+        # at rest on z = 0; StablePoseConfig.recentre_xy centres the bbox on x = y = 0 (the crop)
         poses = np.asarray(find_stable_poses(prepared, config.scenes_per_object, rng_stable, config.stable))
-        if config.recentre:
-            poses = recentred(poses, np.asarray(mesh.vertices))
 
     columns: dict[str, list[np.ndarray]] = {k: [] for k in
                                             ("scene", "grasps", "epsilon", "outcome", "success")}

@@ -104,14 +104,12 @@ def render_object(prepared: Any, n_views: int, seed: int = 0, view_config: ViewC
 
 def table_scene_pose(prepared: Any, seed: int = 0) -> np.ndarray:
     """``(4, 4)`` world ← object: the first stable pose of :func:`gpnet.sim.find_stable_poses`
-    (seeded by ``seed``), moved so the posed mesh's bounding-box centre is at ``x = y = 0``
-    — the scene frame of the dataset factory (``GenerateConfig.recentre``), where GPNet's
+    (seeded by ``seed``; its default ``recentre_xy`` puts the posed mesh's bounding-box
+    centre at ``x = y = 0``) — the scene frame of the dataset factory, where GPNet's
     workspace crop is centred."""
-    from gpnet.data.pipeline import recentred
     from gpnet.sim import find_stable_poses
 
-    poses = np.asarray(find_stable_poses(prepared, 1, seed), dtype=np.float64)
-    return recentred(poses, np.asarray(prepared.mesh.vertices, dtype=np.float64))[0]
+    return np.asarray(find_stable_poses(prepared, 1, seed), dtype=np.float64)[0]
 
 
 def observed_cloud(view: View, cloud_config=None) -> np.ndarray:
