@@ -38,6 +38,24 @@ def test_pose_conversions_round_trip(seed):
     np.testing.assert_allclose(pose_matrix(positions[0], quaternions[0]), pose, atol=1e-12)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0, allow_nan=False), min_size=7, max_size=7))
+def test_pose_matrix_gives_exactly_the_numbers_of_quaternion_to_matrix(values):
+    """The plain-float fast path is bit-identical to the batched numpy conversion (so
+    switching between them changes no simulated number), unnormalised input included."""
+    position, quaternion_xyzw = values[:3], values[3:]
+    x, y, z, w = quaternion_xyzw
+    if np.linalg.norm(quaternion_xyzw) < 1e-9:
+        with pytest.raises(InputError):
+            pose_matrix(position, quaternion_xyzw)
+        return
+    expected = np.eye(4)
+    expected[:3, :3] = quaternion_to_matrix(np.array([[w, x, y, z]], dtype=np.float64))[0]
+    expected[:3, 3] = position
+    np.testing.assert_array_equal(pose_matrix(position, quaternion_xyzw), expected)
+    np.testing.assert_array_equal(pose_matrix(np.array(position), np.array(quaternion_xyzw)), expected)
+
+
 def test_pose_is_the_link_frame_not_the_inertial_frame(rng):
     spec = load_gripper("gpnet_box")
     with World() as world:

@@ -54,6 +54,14 @@ Steps of one trial (the first that fails decides the :class:`~gpnet.sim.outcomes
 
 At every step, a non-finite or exploding velocity (above ``max_linear_velocity`` /
 ``max_angular_velocity``) of the object or the gripper ends the trial as ``UNSTABLE``.
+
+Cost: pybullet's ``stepSimulation`` takes about 85 % of a trial (measured on
+``benchmarks/sim.py --protocol seed``), almost all of it in the 50 solver iterations; the
+per-step Python work is kept small without changing a single number (queries bound to the
+client once, one contact query for both fingers, the opening taken from the symmetrised
+joint position, the approach sweep moving only the gripper's base).  Fewer iterations or
+no SAT contact features would be 1.4–1.6× faster but change some outcomes, so they are not
+used.
 """
 
 from __future__ import annotations

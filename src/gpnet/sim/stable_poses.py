@@ -133,7 +133,11 @@ def find_stable_poses(prepared: Any, n: int, seed: int | np.random.Generator = 0
 def window_speeds(history: np.ndarray, seconds: float) -> tuple[float, float]:
     """Net linear (m/s) and angular (rad/s) speed between the first and last of ``history``
     ``(k, 4, 4)`` poses, ``seconds`` apart (the mean velocity over that window)."""
-    first, last = history[0], history[-1]
+    return pose_change_speeds(history[0], history[-1], seconds)
+
+
+def pose_change_speeds(first: np.ndarray, last: np.ndarray, seconds: float) -> tuple[float, float]:
+    """:func:`window_speeds` between two ``(4, 4)`` poses ``seconds`` apart."""
     moved = float(np.linalg.norm(last[:3, 3] - first[:3, 3]))
     relative = last[:3, :3] @ first[:3, :3].T
     turned = float(np.arccos(np.clip((np.trace(relative) - 1.0) / 2.0, -1.0, 1.0)))
@@ -164,8 +168,10 @@ def _settle(world: World, body: int, config: StablePoseConfig, object_id: str, i
         middle = history[(step - half) % (window + 1)]
         resting = True
         for start, span in ((oldest, window), (middle, half)):
-            linear, angular = window_speeds(np.stack([start, pose]), span * config.time_step)
-            resting &= linear < config.linear_threshold and angular < config.angular_threshold
+            linear, angular = pose_change_speeds(start, pose, span * config.time_step)
+            resting = linear < config.linear_threshold and angular < config.angular_threshold
+            if not resting:  # the second span cannot change the verdict
+                break
         if resting and world.client.getContactPoints(body, world.plane):
             return pose
     raise StablePoseError(

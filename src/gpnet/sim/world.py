@@ -40,6 +40,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
+import math
 import os
 import sys
 from pathlib import Path
@@ -48,16 +49,24 @@ from typing import Any, Iterator
 import numpy as np
 
 from gpnet.errors import InputError, MeshError
-from gpnet.grasp.frames import matrix_to_quaternion, quaternion_to_matrix
+from gpnet.grasp.frames import matrix_to_quaternion
+
+
+@functools.lru_cache(maxsize=1)
+def _native_fflush():
+    """libc's ``fflush`` (None where the process's C symbols cannot be reached)."""
+    try:
+        return ctypes.CDLL(None).fflush
+    except (OSError, AttributeError):  # unusual platforms: nothing to flush through
+        return None
 
 
 def _flush_native_stdio() -> None:
-    """Flush C stdio's buffers (text printed natively into a pipe waits there otherwise,
-    and would come out after the file descriptors are restored)."""
-    try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError):  # no libc symbols to reach (unusual platforms)
-        pass
+    """Flush every C stdio output buffer (text printed natively into a pipe waits there
+    otherwise, and would come out after the file descriptors are restored)."""
+    fflush = _native_fflush()
+    if fflush is not None:
+        fflush(None)
 
 
 @contextlib.contextmanager
@@ -124,12 +133,24 @@ def raw_call(client, name: str):
 
 
 def pose_matrix(position, quaternion_xyzw) -> np.ndarray:
-    """``(4, 4)`` transform from a position ``(3,)`` and a pybullet quaternion ``(x, y, z, w)``."""
-    x, y, z, w = quaternion_xyzw
-    out = np.eye(4)
-    out[:3, :3] = quaternion_to_matrix(np.array([[w, x, y, z]], dtype=np.float64))[0]
-    out[:3, 3] = position
-    return out
+    """``(4, 4)`` transform from a position ``(3,)`` and a pybullet quaternion ``(x, y, z, w)``.
+
+    The same numbers as :func:`gpnet.grasp.frames.quaternion_to_matrix` (normalise, then
+    the same products in the same order), in plain float arithmetic: this runs after
+    every physics step, where numpy's per-call overhead would cost more than the step.
+    """
+    x, y, z, w = (float(v) for v in quaternion_xyzw)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(norm) and norm >= 1e-9):
+        raise InputError("quaternions: zero or non-finite quaternion")
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    px, py, pz = (float(v) for v in position)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), px],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), py],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), pz],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 def pose_tuple(matrix) -> tuple[list[float], list[float]]:
@@ -190,6 +211,7 @@ class World:
         else:
             self.client = direct_client()
         self._step_simulation = raw_call(self.client, "stepSimulation")
+        self._base_pose = raw_call(self.client, "getBasePositionAndOrientation")
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=self.time_step, numSolverIterations=int(solver_iterations),
             deterministicOverlappingPairs=1)
@@ -202,6 +224,7 @@ class World:
                                    spinningFriction=0.0, rollingFriction=0.0)
         # base link <- inertial frame per body (pybullet reports the inertial frame)
         self._inertial: dict[int, np.ndarray] = {}
+        self._inertial_inverse: dict[int, np.ndarray] = {}  # computed once: pose() runs every step
         self._states: list[int] = []
         self.steps_taken = 0
 
@@ -231,6 +254,7 @@ class World:
             raise MeshError(f"{path}: pybullet cannot load this URDF ({exc})") from None
         info = self.client.getDynamicsInfo(body, -1)
         self._inertial[body] = pose_matrix(info[3], info[4])
+        self._inertial_inverse[body] = invert_pose(self._inertial[body])
         if pose is not None:
             self.set_pose(body, pose)
         return body
@@ -251,8 +275,9 @@ class World:
 
     def pose(self, body: int) -> np.ndarray:
         """``(4, 4)`` world ← base link frame of ``body``."""
-        position, orientation = self.client.getBasePositionAndOrientation(body)
-        return pose_matrix(position, orientation) @ invert_pose(self.inertial_offset(body))
+        position, orientation = self._base_pose(body)
+        inverse = self._inertial_inverse.get(body)
+        return pose_matrix(position, orientation) @ (invert_pose(np.eye(4)) if inverse is None else inverse)
 
     def velocity(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """Linear ``(3,)`` (m/s, of the centre of mass) and angular ``(3,)`` (rad/s) velocity."""
