@@ -166,3 +166,23 @@ def test_shipped_checkpoint_path_is_package_data():
 
     assert checkpoint.DEFAULT_CHECKPOINT.name == "gpnet_compact.pt"
     assert checkpoint.DEFAULT_CHECKPOINT.parent == __import__("pathlib").Path(gpnet.__file__).parent / "checkpoints"
+
+
+
+def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prepared, observed, capsys):
+    from gpnet.data.records import write_record
+    from gpnet.data.splits import write_splits
+
+    data = tmp_path / "ds"
+    for name in ("a", "b", "c"):
+        write_record(data / "objects" / f"{name}.h5", _record_of_view(name, observed, prepared))
+    write_splits(data, {"train": ["a"], "test": ["b", "c"]})
+    out = tmp_path / "split.h5"
+    assert main(["predict", "--data", str(data), "--split", "test", "--checkpoint", str(ckpt), "--out", str(out)]) == 0
+    sets = read_grasp_sets(out)
+    assert list(sets) == ["b", "c"]
+    direct = predict(observed.points, checkpoint=ckpt)
+    np.testing.assert_allclose(sets["c"].centres, direct.centres, atol=1e-9)
+    capsys.readouterr()
+    assert main(["predict", "--data", str(data), "--split", "val", "--checkpoint", str(ckpt), "--out", str(out)]) == 1
+    assert "--split must be" in capsys.readouterr().err

@@ -75,6 +75,18 @@ def object_view_points(object_dir: Path, view: int, seed: int = 0, view_config=N
     return object_points(read_view(folder))
 
 
+def _split_object_ids(data: Path, split: str) -> list[str]:
+    """Object ids of a dataset split (``all``: every object file)."""
+    from gpnet.data.splits import read_splits
+    from gpnet.errors import InputError
+
+    if split == "all":
+        return sorted(p.stem for p in (data / "objects").glob("*.h5"))
+    if split not in ("train", "test"):
+        raise InputError(f"--split must be train, test or all, got {split!r}")
+    return read_splits(data)[split]
+
+
 def dataset_view_points(data: Path, object_id: str, view: int):
     """``(P, 3)`` object cloud of view ``view`` of ``object_id`` in a gpnet dataset, exactly as
     training saw it (:meth:`gpnet.data.GraspViewDataset.observed_points`, no noise)."""
@@ -150,6 +162,8 @@ def register(app: typer.Typer) -> None:
         checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", help="Checkpoint (default: the shipped one)."),
         object_id: Optional[str] = typer.Option(None, "--object-id", help="With --data: the object to predict for; "
                                                 "otherwise the id written with the grasps (default: input name)."),
+        split: Optional[str] = typer.Option(None, "--split", help="With --data instead of --object-id: predict view "
+                                            "--view of every object of this split (train, test or all) into one file."),
         nms: bool = typer.Option(True, "--nms/--no-nms", help="Non-maximum suppression (0.04 m and 60 degrees)."),
         max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
@@ -194,9 +208,18 @@ def register(app: typer.Typer) -> None:
             name = depth.stem
         else:
             load_model(checkpoint, device)  # a missing checkpoint fails before any rendering
+            if data is not None and split is not None:
+                if object_id is not None:
+                    raise InputError("--data takes either --object-id or --split, not both")
+                ids = _split_object_ids(data, split)
+                sets = {i: predict(dataset_view_points(data, i, view), checkpoint=checkpoint, config=config,
+                                   device=device) for i in ids}
+                write_grasp_sets(out, sets)
+                typer.echo(f"{len(sets)} objects, {sum(len(g) for g in sets.values())} grasps -> {out}")
+                return
             if data is not None:
                 if object_id is None:
-                    raise InputError("--data needs --object-id ID")
+                    raise InputError("--data needs --object-id ID (or --split)")
                 points = dataset_view_points(data, object_id, view)
                 name = object_id
             else:
