@@ -120,7 +120,7 @@ def test_bad_inputs_give_clear_errors(ckpt, points, tmp_path):
     with pytest.raises(InputError, match="non-finite"):
         predict(nan, checkpoint=ckpt)
     with pytest.raises(InputError, match="at least"):
-        predict(points[:100], checkpoint=ckpt)
+        predict(points[:40], checkpoint=ckpt)  # tiny config: at least 256 // 4
     with pytest.raises(InputError, match="exactly one"):
         predict(points, cloud="x.npy", checkpoint=ckpt)
     with pytest.raises(InputError, match="intrinsics"):

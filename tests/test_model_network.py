@@ -135,12 +135,21 @@ def test_config_round_trip_and_validation():
     (np.zeros((0, 3)), "empty"),
     (np.full((600, 3), np.nan), "non-finite"),
     (np.zeros((600, 2)), "shape"),
-    (np.random.default_rng(0).uniform([-0.05, -0.05, 0.01], [0.05, 0.05, 0.1], (100, 3)), "at least 256"),
-    (np.random.default_rng(0).uniform([-0.05, -0.05, -0.01], [0.05, 0.05, 0.0], (600, 3)), "at least 256"),
+    (np.random.default_rng(0).uniform([-0.05, -0.05, 0.01], [0.05, 0.05, 0.1], (40, 3)), "at least 64"),
+    (np.random.default_rng(0).uniform([-0.05, -0.05, -0.01], [0.05, 0.05, 0.0], (600, 3)), "at least 64"),
 ])
 def test_bad_clouds_raise_clear_errors(points, match):
     with pytest.raises(GpnetError, match=match):
         prepare_cloud(points, GPNetConfig.tiny())
+
+
+def test_small_clouds_are_padded_by_repetition_and_predict():
+    cfg = GPNetConfig.tiny()
+    pts = np.random.default_rng(0).uniform([-0.05, -0.05, 0.01], [0.05, 0.05, 0.1], (100, 3))
+    x = prepare_cloud(pts, cfg)
+    assert x.shape == (cfg.backbone_points, 3)
+    assert torch.equal(x[:100], torch.from_numpy(pts.astype(np.float32)))
+    assert torch.equal(torch.unique(x, dim=0), torch.unique(x[:100], dim=0))  # copies only
 
 
 def test_prepare_cloud_crops_and_subsamples():

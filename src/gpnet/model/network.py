@@ -127,9 +127,16 @@ class GPNetConfig(StageConfig):
         return anchor_radius(self.grid_cells, self.grid_size)
 
     @property
-    def min_points(self) -> int:
-        """Fewest cloud points the backbone accepts (the first level's centre count)."""
+    def backbone_points(self) -> int:
+        """Points the backbone's first level samples its centres from (its centre count);
+        smaller clouds are padded to it by repeating points."""
         return self.sa_npoints[0]
+
+    @property
+    def min_points(self) -> int:
+        """Fewest cloud points accepted: a quarter of :attr:`backbone_points` (a small or far
+        object seen in a low-resolution view still gets grasps; fewer is no real view)."""
+        return max(1, self.sa_npoints[0] // 4)
 
     @classmethod
     def compact(cls, **changes) -> "GPNetConfig":
@@ -161,12 +168,14 @@ def prepare_cloud(points, config: GPNetConfig, seed: int = 0) -> torch.Tensor:
 
     Keeps points with ``table_height < z <= grid_size`` and ``|x| <= scale_x``,
     ``|y| <= scale_y`` (the 0.22 m workspace cube); subsamples (seeded, without
-    replacement, order kept) to ``max_points``.
+    replacement, order kept) to ``max_points``; pads a cloud smaller than
+    ``backbone_points`` by repeating its points in order (duplicates add no geometry: the
+    farthest-point sampler picks every distinct point before any copy).
 
     Args:
         points: ``(P, 3)`` array-like, m, world frame.
     Returns:
-        ``(P', 3)`` float32 tensor on the CPU, ``min_points <= P' <= max_points``.
+        ``(P', 3)`` float32 tensor on the CPU, ``backbone_points <= P' <= max_points``.
     Raises:
         InputError: wrong shape, non-finite values, or too few points after cropping.
     """
@@ -191,6 +200,8 @@ def prepare_cloud(points, config: GPNetConfig, seed: int = 0) -> torch.Tensor:
     if arr.shape[0] > config.max_points:
         rng = np.random.default_rng(seed)
         arr = arr[np.sort(rng.choice(arr.shape[0], config.max_points, replace=False))]
+    elif arr.shape[0] < config.backbone_points:
+        arr = arr[np.resize(np.arange(arr.shape[0]), config.backbone_points)]
     return torch.from_numpy(arr.astype(np.float32))
 
 
