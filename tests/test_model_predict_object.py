@@ -168,6 +168,14 @@ def test_shipped_checkpoint_path_is_package_data():
     assert checkpoint.DEFAULT_CHECKPOINT.parent == __import__("pathlib").Path(gpnet.__file__).parent / "checkpoints"
 
 
+def test_shipped_checkpoint_loads_and_predicts_by_default(observed):
+    import gpnet.model.checkpoint as checkpoint
+
+    assert checkpoint.DEFAULT_CHECKPOINT.is_file(), "the shipped checkpoint is missing from the package"
+    assert checkpoint.DEFAULT_CHECKPOINT.stat().st_size < 30 * 2**20
+    grasps = gpnet.predict(observed.points)
+    assert np.all(np.diff(grasps.scores) <= 0) and np.all(grasps.scores >= 0.5)
+    assert np.all(grasps.widths < 0.085)
 
 def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prepared, observed, capsys):
     from gpnet.data.records import write_record

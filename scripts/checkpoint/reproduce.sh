@@ -11,6 +11,6 @@ python "$here/make_sources.py" "$WORK/sources" 60 12
 python "$here/generate_config.py" "$WORK/generate.json"
 gpnet generate --objects "$WORK/sources" --out "$WORK/data" --config "$WORK/generate.json" --jobs 2
 OMP_NUM_THREADS=1 torchrun --standalone --nproc_per_node 2 -m gpnet.cli.main train \
-  --data "$WORK/data" --out "$WORK/run" --model compact --lr 0.001 --epochs "${EPOCHS:-40}" \
+  --data "$WORK/data" --out "$WORK/run" --model compact --lr 0.001 --epochs "${EPOCHS:-9}" \
   --threads 1 --seed 0 --checkpoint-every 5
-echo "best checkpoint: $WORK/run/checkpoints/best.pt"
+echo "best checkpoint (lowest validation loss; shipped: epoch 6): $WORK/run/checkpoints/best.pt"
