@@ -240,7 +240,8 @@ def view(
     import numpy as np
 
     from gpnet.errors import InputError
-    from gpnet.evaluate.inputs import load_points, load_predictions, read_quality
+    from gpnet.evaluate.inputs import load_predictions, read_quality
+    from gpnet.io.clouds import read_cloud
     from gpnet.evaluate.rule import rank_predictions
     from gpnet.evaluate.simulation import find_mesh
     from gpnet.viz.markers import outcome_colours, score_colours
@@ -267,7 +268,7 @@ def view(
         colours = score_colours(shown.scores)
     mesh_path = mesh if mesh is not None else (find_mesh(objects, object_id) if objects is not None else None)
     mesh_arrays = load_mesh_arrays(mesh_path) if mesh_path is not None else None
-    cloud = load_points(points) if points is not None else None
+    cloud = read_cloud(points) if points is not None else None
     if mesh_arrays is None and cloud is None:
         typer.echo("note: no --mesh/--objects/--points given; drawing the grasps alone")
     if png:

@@ -54,35 +54,6 @@ def read_quality(path: str | os.PathLike, name: str) -> dict[str, np.ndarray]:
     return out
 
 
-def load_points(path: str | os.PathLike) -> np.ndarray:
-    """A point cloud ``(P, 3)`` float64 (m) from ``.npy``, ``.npz`` (key ``points``) or text
-    (``.txt``/``.xyz``: three numbers per line)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileFormatError(f"{path}: no such file")
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".npy":
-            points = np.load(path, allow_pickle=False)
-        elif suffix == ".npz":
-            with np.load(path, allow_pickle=False) as data:
-                if "points" not in data:
-                    raise FileFormatError(f"{path}: no 'points' array")
-                points = data["points"]
-        elif suffix in (".txt", ".xyz"):
-            points = np.loadtxt(path, ndmin=2)
-        else:
-            raise FileFormatError(f"{path}: unknown point-cloud extension {suffix!r} (.npy, .npz, .txt, .xyz)")
-    except (ValueError, OSError) as exc:
-        raise FileFormatError(f"{path}: cannot read a point cloud ({str(exc).splitlines()[0][:120]})") from None
-    points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise FileFormatError(f"{path}: points must be (P, 3), got {points.shape}")
-    if not np.all(np.isfinite(points)):
-        raise FileFormatError(f"{path}: non-finite points")
-    return points
-
-
 #: Key pattern of an observations file: ``<object_id>/view<k>/points`` (and ``/camera``).
 def load_observations(path: str | os.PathLike):
     """Precomputed observations from an ``.npz`` with arrays ``<object_id>/view<k>/points``

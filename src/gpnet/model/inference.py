@@ -28,13 +28,13 @@ import dataclasses
 import math
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
-from gpnet.errors import FileFormatError, InputError
+from gpnet.io.clouds import read_cloud
+from gpnet.errors import InputError
 from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
 from gpnet.model.checkpoint import load_checkpoint, model_from_checkpoint, resolve_checkpoint
 from gpnet.model.network import GPNet, prepare_cloud
@@ -91,42 +91,6 @@ def points_from_depth(depth, intrinsics, camera_pose) -> np.ndarray:
     z = d[v, u]
     cam = np.stack([(u - cx) / fx * z, (v - cy) / fy * z, z], -1)  # pixel (u, v) centres at integers
     return cam @ pose[:3, :3].T + pose[:3, 3]
-
-
-def read_cloud(path: str | os.PathLike) -> np.ndarray:
-    """``(P, 3)`` float64 points from a cloud file (see the module docstring for formats)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileFormatError(f"{path}: no such point-cloud file")
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".npy":
-            arr = np.load(path, allow_pickle=False)
-        elif suffix == ".npz":
-            with np.load(path, allow_pickle=False) as f:
-                if "points" in f.files:
-                    arr = f["points"]
-                elif len(f.files) == 1:
-                    arr = f[f.files[0]]
-                else:
-                    raise FileFormatError(f"{path}: .npz has no 'points' array")
-        elif suffix == ".ply":
-            import trimesh
-
-            arr = np.asarray(trimesh.load(path, process=False).vertices)
-        elif suffix in (".txt", ".xyz", ".csv", ".pts"):
-            text = path.read_text()
-            arr = np.loadtxt(path, delimiter="," if "," in text.split("\n", 1)[0] else None, ndmin=2)
-        else:
-            raise FileFormatError(f"{path}: unknown point-cloud format {suffix!r} (.npy, .npz, .ply, .txt, .xyz, .csv)")
-    except FileFormatError:
-        raise
-    except Exception as exc:
-        raise FileFormatError(f"{path}: unreadable point cloud ({type(exc).__name__}: {exc})") from None
-    arr = np.asarray(arr)
-    if arr.ndim != 2 or arr.shape[1] < 3:
-        raise FileFormatError(f"{path}: expected (P, 3) points, got shape {arr.shape}")
-    return arr[:, :3].astype(np.float64)
 
 
 # ---------------------------------------------------------------------------- checkpoint
