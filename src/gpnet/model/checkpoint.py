@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from gpnet import __version__
-from gpnet.errors import FileFormatError, GpnetError
+from gpnet.errors import FileFormatError, GpnetError, InputError
 from gpnet.io.atomic import atomic_path
 
 FORMAT = "gpnet-checkpoint"
@@ -122,3 +122,15 @@ def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu"):
     except RuntimeError as exc:
         raise FileFormatError(f"checkpoint weights do not match its config ({str(exc).splitlines()[0]})") from None
     return model.to(device).eval()
+
+
+def check_device(device: str) -> torch.device:
+    """``device`` as a :class:`torch.device`, or an :class:`InputError` naming it (unknown
+    name, or CUDA asked for where none is available)."""
+    try:
+        parsed = torch.device(device)
+    except RuntimeError:
+        raise InputError(f"device {device!r}: expected cpu, cuda or cuda:N") from None
+    if parsed.type == "cuda" and not torch.cuda.is_available():
+        raise InputError(f"device {device!r}: CUDA is not available")
+    return parsed

@@ -36,7 +36,7 @@ from gpnet.config import StageConfig, require, require_non_negative, require_pos
 from gpnet.io.clouds import read_cloud
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
-from gpnet.model.checkpoint import load_checkpoint, model_from_checkpoint, resolve_checkpoint
+from gpnet.model.checkpoint import check_device, load_checkpoint, model_from_checkpoint, resolve_checkpoint
 from gpnet.model.network import GPNet, prepare_cloud
 from gpnet.model.proposals import proposal_pairs
 
@@ -100,12 +100,7 @@ _MODEL_CACHE: dict[tuple, GPNet] = {}
 def load_model(checkpoint: str | os.PathLike | None = None, device: str = "cpu") -> GPNet:
     """The network of a checkpoint (default: the shipped one,
     :data:`gpnet.model.checkpoint.DEFAULT_CHECKPOINT`), cached per (path, mtime, device)."""
-    try:
-        kind = torch.device(device).type
-    except RuntimeError:
-        raise InputError(f"device {device!r}: expected cpu, cuda or cuda:N") from None
-    if kind == "cuda" and not torch.cuda.is_available():
-        raise InputError(f"device {device!r}: CUDA is not available")
+    check_device(device)
     path = resolve_checkpoint(checkpoint)
     key = (str(path.resolve()), path.stat().st_mtime_ns, str(device))
     if key not in _MODEL_CACHE:

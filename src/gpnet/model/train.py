@@ -45,7 +45,7 @@ from gpnet.data.labels import LabelConfig, view_targets
 from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.io import atomic_write_text, write_json
 from gpnet.model.batch import as_view, object_ids_of, open_source
-from gpnet.model.checkpoint import load_checkpoint, save_checkpoint
+from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
 from gpnet.model.losses import closest_cos_error, gpnet_loss, sample_step_targets
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
 
@@ -285,12 +285,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
     out = Path(out)
     ckpt_dir = out / "checkpoints"
     data_desc = str(data) if isinstance(data, (str, os.PathLike)) else f"<{type(data).__name__} of {len(data)} views>"
-    try:
-        kind = torch.device(device).type
-    except RuntimeError:
-        raise ConfigError(f"--device {device!r}: expected cpu, cuda or cuda:N") from None
-    if kind == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"--device {device!r}: CUDA is not available")
+    check_device(device)
     d = _init_distributed(device)
     saved = None
     if resume:
