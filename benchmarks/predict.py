@@ -55,7 +55,7 @@ def main() -> None:
     model = GPNet(config).to(args.device).eval()
     view = synthetic_view(2, num_points=args.points, shape="box")
     x = prepare_cloud(view["points"], config)
-    everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False,
+    everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False, collision_check=False,
                                max_proposals=args.proposals)
     if args.device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()

@@ -256,3 +256,29 @@ def test_planners_on_a_nearly_empty_view():
     assert len(grasps) == 0 and timing["n_pairs"] == 0
     grasps, _ = RandomPlanner(RandomPlannerConfig(n_grasps=10)).plan(Observation("o", np.zeros((0, 3))))
     assert len(grasps) == 0
+
+
+def test_benchmark_observations_are_taken_like_the_training_clouds(tmp_path):
+    """benchmark-planners renders 320x240 views and keeps every pixel above the table inside
+    the workspace (the dataset factory's selection), not an instance mask at 640x480."""
+    import trimesh
+
+    from gpnet.evaluate.benchmark import render_observations
+
+    box = trimesh.creation.box(extents=(0.05, 0.04, 0.08))
+    box.apply_translation([0.0, 0.0, 0.04])                       # standing on z = 0
+    box.export(tmp_path / "box.obj")
+    obs = render_observations(tmp_path, ["box"], n_views=2, seed=0)
+    assert [o.view for o in obs] == [0, 1]
+    for o in obs:
+        pts = o.points
+        assert len(pts) > 200
+        assert pts[:, 2].min() > 0.002                             # the table is removed
+        # every point lies on the box (within the depth resolution)
+        inside = np.abs(pts - [0.0, 0.0, 0.04]) <= np.array([0.025, 0.02, 0.04]) + 1e-3
+        assert inside.all()
+    # the pixel count follows the 320x240 default (a 640x480 view would give ~4x more points)
+    from gpnet.render import ViewConfig
+
+    big = render_observations(tmp_path, ["box"], n_views=1, seed=0, view_config=ViewConfig(width=640, height=480))
+    assert len(big[0].points) > 3 * len(obs[0].points)

@@ -29,6 +29,7 @@ from gpnet.grasp import (
     write_acronym_h5,
     write_gpnet_text,
     write_grasp_sets,
+    read_grasp_set_attrs,
 )
 
 finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
@@ -275,6 +276,14 @@ def test_grasp_sets_h5_round_trip(tmp_path, rng):
     back = read_grasp_sets(tmp_path / "s.h5")
     assert list(back) == ["a", "b"]
     assert np.allclose(back["b"].scores, sets["b"].scores)
+    assert read_grasp_set_attrs(tmp_path / "s.h5") == {}
+    write_grasp_sets(tmp_path / "t.h5", sets, attrs={"outcome_names": '{"0": "success"}'})
+    assert read_grasp_set_attrs(tmp_path / "t.h5") == {"outcome_names": '{"0": "success"}'}
+    assert list(read_grasp_sets(tmp_path / "t.h5")) == ["a", "b"]
+    assert read_grasp_set_attrs(tmp_path / "p.txt") == {}
+    with pytest.raises(FileFormatError, match="reserved"):
+        write_grasp_sets(tmp_path / "u.h5", sets, attrs={"gpnet_format_version": "9"})
+    assert not (tmp_path / "u.h5").exists()
 
 
 def test_failed_write_leaves_no_file(tmp_path, rng):

@@ -12,7 +12,7 @@ from gpnet.grasp import Grasps, pairwise_centre_distance, pairwise_rotation_dist
 from gpnet.model.inference import PredictConfig, nms, points_from_depth, predict, read_cloud
 from gpnet.model.synthetic import synthetic_view
 
-ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False)
+ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False)
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

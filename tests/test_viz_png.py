@@ -63,3 +63,19 @@ def test_png_bad_input(tmp_path, scene):
     with pytest.raises(InputError, match="points"):
         render_grasps_png(tmp_path / "x.png", grasps, points=np.full((3, 3), np.nan))
     assert not (tmp_path / "x.png").exists()
+
+
+def test_outcome_legend_names_the_codes_present(tmp_path, scene):
+    from gpnet.viz.markers import outcome_legend
+
+    legend = outcome_legend(np.array([5, 0, 0, 42]), {0: "success", 5: "fallen"})
+    assert [label for label, _ in legend] == ["0 success", "5 fallen", "other"]
+    np.testing.assert_allclose(legend[0][1], outcome_colours(np.array([0]))[0])
+    assert [label for label, _ in outcome_legend(np.array([1]))] == ["code 1"]
+    mesh, points, grasps = scene
+    outcomes = np.array([0, 1, 5])
+    plain = render_grasps_png(tmp_path / "a.png", grasps, outcome_colours(outcomes), mesh=mesh)
+    with_legend = render_grasps_png(tmp_path / "b.png", grasps, outcome_colours(outcomes), mesh=mesh,
+                                    legend=outcome_legend(outcomes, {0: "success", 1: "ground", 5: "fallen"}))
+    a, b = read_png(plain), read_png(with_legend)
+    assert a.shape == b.shape and coloured_pixels(b) > coloured_pixels(a)   # the legend's swatches

@@ -197,23 +197,31 @@ def demo(
     write_grasp_sets(out / "grasps.h5", grasps)
     simulated = {r["row"]["object_id"]: r["simulated"] for r in results if len(r["simulated"])}
     if simulated:
+        import json
+
+        from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
+
         write_grasp_sets(out / "simulated.h5", simulated,
                          {oid: {"outcome": np.asarray(r["outcome"], np.int64)}
-                          for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]})
+                          for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]},
+                         attrs={"outcome_names": json.dumps({str(k): v for k, v in GPNET_STATUS_NAMES.items()})})
     for r in results:
         oid = r["row"]["object_id"]
         np.save(out / f"{oid}_cloud.npy", r["points"])
         if png:
-            from gpnet.viz.markers import outcome_colours, score_colours
+            from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
+            from gpnet.viz.markers import outcome_colours, outcome_legend, score_colours
             from gpnet.viz.render_png import render_grasps_png
 
             if len(r["simulated"]):
                 shown, colours, how = r["simulated"], outcome_colours(r["outcome"]), "simulated outcome"
+                legend = outcome_legend(r["outcome"], GPNET_STATUS_NAMES)
             else:
                 shown, colours, how = r["grasps"], score_colours(r["grasps"].scores), "score"
+                legend = None
             picture = out / ("grasps.png" if len(results) == 1 else f"{oid}.png")
             render_grasps_png(picture, shown, colours, mesh=r["mesh"], points=r["points"],
-                              title=f"{oid}: best {min(len(shown), 50)} grasps, coloured by {how}")
+                              title=f"{oid}: best {min(len(shown), 50)} grasps, coloured by {how}", legend=legend)
             r["row"]["png"] = str(picture)
     rows = [r["row"] for r in results]
     write_json(out / "summary.json", {"checkpoint": str(checkpoint) if checkpoint else "shipped", "view": view,

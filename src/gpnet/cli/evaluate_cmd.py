@@ -120,6 +120,19 @@ def evaluate(
         typer.echo(f"report: {report}")
 
 
+def _outcome_names(path: Path) -> dict[int, str]:
+    """``{code: name}`` recorded in a grasp file's ``outcome_names`` attribute (``{}`` if none)."""
+    import json
+
+    from gpnet.grasp import read_grasp_set_attrs
+
+    raw = read_grasp_set_attrs(path).get("outcome_names")
+    try:
+        return {int(k): str(v) for k, v in json.loads(raw).items()} if raw else {}
+    except (ValueError, AttributeError):
+        return {}
+
+
 def _write_simulated(path: Path, predictions, sim_result) -> None:
     """The simulated grasps with their ``outcome`` and ``score`` qualities (for ``gpnet view``)."""
     from gpnet.evaluate.rule import rank_predictions
@@ -132,7 +145,10 @@ def _write_simulated(path: Path, predictions, sim_result) -> None:
             sets[item.object_id] = ranked
             qualities[item.object_id] = {"outcome": item.statuses.astype("int64")}
     if sets:
-        write_grasp_sets(path, sets, qualities)
+        import json
+
+        names = {str(k): v for k, v in sorted(sim_result.status_names.items())}
+        write_grasp_sets(path, sets, qualities, attrs={"outcome_names": json.dumps(names)})
 
 
 def _print_benchmark(result) -> None:
@@ -244,7 +260,7 @@ def view(
     from gpnet.io.clouds import read_cloud
     from gpnet.evaluate.rule import rank_predictions
     from gpnet.evaluate.simulation import find_mesh
-    from gpnet.viz.markers import outcome_colours, score_colours
+    from gpnet.viz.markers import outcome_colours, outcome_legend, score_colours
     from gpnet.viz.render_png import load_mesh_arrays, render_grasps_png
 
     if not png and not serve:
@@ -256,6 +272,7 @@ def view(
     if object_id not in sets:
         raise InputError(f"{grasps_file}: no object {object_id!r} (has {', '.join(list(sets)[:5])})")
     grasps = sets[object_id]
+    legend = None
     if colour_by == "outcome":
         outcome = read_quality(grasps_file, "outcome").get(object_id)
         if outcome is None or outcome.shape != (len(grasps),):
@@ -263,6 +280,7 @@ def view(
         # file order: a simulated file is stored ranked, and the outcomes follow it
         shown = grasps[:max_grasps]
         colours = outcome_colours(np.asarray(outcome))[:max_grasps]
+        legend = outcome_legend(np.asarray(outcome)[:max_grasps], _outcome_names(grasps_file))
     else:
         shown = rank_predictions(grasps)[:max_grasps]
         colours = score_colours(shown.scores)
@@ -273,7 +291,7 @@ def view(
         typer.echo("note: no --mesh/--objects/--points given; drawing the grasps alone")
     if png:
         render_grasps_png(png, shown, colours, mesh=mesh_arrays, points=cloud, title=f"{object_id} ({colour_by})",
-                          max_grasps=max_grasps)
+                          max_grasps=max_grasps, legend=legend)
         typer.echo(f"wrote {png}")
     if serve:
         from gpnet.viz.web import serve_viewer

@@ -122,6 +122,11 @@ def register(app: typer.Typer) -> None:
         val_fraction: float = typer.Option(0.2, "--val-fraction", help="Share of objects held out for validation."),
         checkpoint_every: int = typer.Option(10, "--checkpoint-every", min=1, help="Keep epoch_NNNN.pt every N epochs."),
         threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default)."),
+        init: Optional[Path] = typer.Option(None, "--init", help="Start a new run from this checkpoint's weights "
+                                            "(its model size is used; the optimiser starts fresh)."),
+        offset_weight: float = typer.Option(1.0, "--offset-weight", min=0.0, help="Weight of the centre-offset loss."),
+        angle_weight: float = typer.Option(0.01, "--angle-weight", min=0.0, help="Weight of the cos-theta loss "
+                                           "(the original's 0.01 learns the pitch only over long runs)."),
     ) -> None:
         """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects.
 
@@ -134,9 +139,10 @@ def register(app: typer.Typer) -> None:
         if threads:
             torch.set_num_threads(threads)
         config = TrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay, proposals_per_view=proposals,
-                             grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every)
-        row = train(data, out, config, None if resume else _model_config(model), resume=resume, device=device,
-                    progress=True)
+                             grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every,
+                             offset_weight=offset_weight, angle_weight=angle_weight)
+        model_config = None if resume or (init is not None and model == "default") else _model_config(model)
+        row = train(data, out, config, model_config, resume=resume, device=device, progress=True, init=init)
         keys = ("epoch", "train_total", "val_total", "val_antipodal_accuracy", "val_grasp_accuracy")
         typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
                              for k in keys if k in row) + f"  -> {out}")
@@ -165,6 +171,11 @@ def register(app: typer.Typer) -> None:
         split: Optional[str] = typer.Option(None, "--split", help="With --data instead of --object-id: predict view "
                                             "--view of every object of this split (train, test or all) into one file."),
         nms: bool = typer.Option(True, "--nms/--no-nms", help="Non-maximum suppression (0.04 m and 60 degrees)."),
+        collision: bool = typer.Option(True, "--collision-check/--no-collision-check",
+                                       help="Drop grasps whose open gripper, swept over --approach, hits the table "
+                                       "or the observed cloud."),
+        approach: float = typer.Option(0.05, "--approach", min=0.0, help="Approach length (m) the collision check "
+                                       "sweeps along -Z."),
         max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
         threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default; 1 is "
@@ -190,7 +201,7 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--out {out}: use a .h5 or .txt file name")
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
-        config = PredictConfig(nms=nms, max_grasps=max_grasps)
+        config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach)
         if cloud is not None:
             grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
             name = cloud.stem

@@ -147,22 +147,30 @@ def _simulate_views(observations: list[Observation], grasps_per_view: list[Grasp
 
 
 def render_observations(objects_dir, object_ids: Sequence[str], n_views: int, seed: int = 0,
-                        min_points: int = 50) -> list[Observation]:
+                        min_points: int = 50, view_config=None) -> list[Observation]:
     """Observed point clouds of each mesh, as it is (world = mesh frame, standing on z = 0),
     from ``n_views`` seeded cameras (:func:`gpnet.render.sample_cameras`, one RNG stream per
-    object) rendered with :func:`gpnet.render.render_view`.  Views with fewer than
-    ``min_points`` object points are skipped (the object is out of sight)."""
+    object) rendered on the table with :func:`gpnet.render.render_view`.
+
+    The clouds are taken exactly as the dataset factory and ``gpnet predict`` take them
+    (:func:`gpnet.render.run.observed_cloud`: every pixel above the table inside the
+    workspace, no instance mask), at the dataset's default resolution (``view_config``:
+    320 × 240 unless given), so the network is benchmarked on the clouds it was trained on.
+    Views with fewer than ``min_points`` object points are skipped (the object is out of sight).
+    """
     from gpnet.evaluate.planners import _stable_hash
     from gpnet.evaluate.simulation import find_mesh
-    from gpnet.render import RenderScene, SceneBody, object_points, render_view, sample_cameras
+    from gpnet.render import RenderScene, SceneBody, ViewConfig, render_view, sample_cameras
+    from gpnet.render.run import observed_cloud
 
+    view_config = view_config or ViewConfig(width=320, height=240)
     observations = []
     for object_id in object_ids:
         mesh = find_mesh(objects_dir, object_id)
         scene = RenderScene((SceneBody(mesh, np.eye(4), name=object_id),))
         rng = np.random.default_rng([seed, _stable_hash(object_id)])
-        for view, camera in enumerate(sample_cameras(n_views, rng)):
-            points = object_points(render_view(scene, camera), body=0)
+        for view, camera in enumerate(sample_cameras(n_views, rng, view_config)):
+            points = observed_cloud(render_view(scene, camera))
             if len(points) >= min_points:
                 observations.append(Observation(object_id, points, camera.position, view))
     return observations

@@ -77,8 +77,9 @@ class AntipodalPlannerConfig(StageConfig):
     connecting line lies inside both friction cones (half-angle ``arctan(friction)``) and
     whose midpoint is at least ``min_centre_height`` above the support plane; each pair gives
     ``pitches_per_pair`` grasps (pitch uniform in ``[0, π]``).  With ``collision_check``, a
-    grasp is dropped when its open gripper (fingers at the maximum opening, and the palm)
-    reaches below ``table_clearance`` or contains an observed point; the first round draws
+    grasp is dropped when its open gripper (fingers at the maximum opening, and the palm),
+    swept over the last ``approach_distance`` of the approach along −Z (the same check as
+    ``gpnet predict``'s), reaches below ``table_clearance`` or contains an observed point; the first round draws
     ``oversample`` × the pairs ``n_grasps`` needs, later rounds follow the survival rate,
     for at most ``max_rounds`` rounds and ``max_pairs`` pairs in all (a view with no room for
     the hand gives few or no grasps, never an endless search).  Score: Ferrari–Canny of the pair (scored only for
@@ -97,6 +98,7 @@ class AntipodalPlannerConfig(StageConfig):
     max_rounds: int = 20
     collision_check: bool = True
     table_clearance: float = 0.0
+    approach_distance: float = 0.05
     oversample: float = 3.0
     max_pairs: int = 30_000
     max_pair_trials: int = 4_000_000
@@ -111,7 +113,8 @@ class AntipodalPlannerConfig(StageConfig):
                          max_width=self.max_width, pitches_per_pair=self.pitches_per_pair,
                          pair_batch=self.pair_batch, max_rounds=self.max_rounds, max_pairs=self.max_pairs,
                          max_pair_trials=self.max_pair_trials)
-        require_non_negative("AntipodalPlannerConfig", min_width=self.min_width, min_centre_height=self.min_centre_height)
+        require_non_negative("AntipodalPlannerConfig", min_width=self.min_width, min_centre_height=self.min_centre_height,
+                             approach_distance=self.approach_distance)
         require(self.min_width < self.max_width, "AntipodalPlannerConfig", "min_width must be < max_width")
         require(isinstance(self.normal_neighbours, int) and self.normal_neighbours >= 3,
                 "AntipodalPlannerConfig", f"normal_neighbours must be an integer >= 3, got {self.normal_neighbours!r}")

@@ -24,6 +24,7 @@ import numpy as np
 from gpnet.errors import InputError
 from gpnet.evaluate.config import AntipodalPlannerConfig, RandomPlannerConfig
 from gpnet.grasp import Grasps
+from gpnet.grasp.collision import gripper_boxes, gripper_hits_points, gripper_lowest_z  # noqa: F401 (re-exported)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -143,60 +144,6 @@ def antipodal_pair_mask(c1, c2, n1, n2, friction: float, min_width: float, max_w
     return fits & closed
 
 
-def gripper_boxes(spec, opening: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The open gripper's boxes in its own (SIMULATOR) frame: centres ``(3, 3)`` and half
-    extents ``(3, 3)`` (m) of the left finger, the right finger and the palm, fingers with
-    their inner faces at ``±opening / 2`` (default the gripper's ``max_opening``)."""
-    w = spec.max_opening if opening is None else float(opening)
-    pad, palm = np.asarray(spec.pad_size, float), np.asarray(spec.palm_size, float)
-    x = w / 2.0 + pad[0] / 2.0
-    centres = np.array([[-x, 0.0, 0.0], [x, 0.0, 0.0], [0.0, 0.0, spec.palm_centre_z]])
-    return centres, np.stack([pad / 2.0, pad / 2.0, palm / 2.0])
-
-
-def _box_frames(grasps: Grasps, spec, centres: np.ndarray) -> np.ndarray:
-    """World positions ``(N, B, 3)`` of the box centres of each grasp's gripper."""
-    origins = grasps.centres + spec.centre_offset * grasps.rotations[:, :, 2]
-    return origins[:, None, :] + np.einsum("nij,bj->nbi", grasps.rotations, centres)
-
-
-def gripper_lowest_z(grasps: Grasps, spec, opening: float | None = None) -> np.ndarray:
-    """``(N,)`` lowest world z (m) of the open gripper's boxes at each grasp."""
-    centres, half = gripper_boxes(spec, opening)
-    world = _box_frames(grasps, spec, centres)                                   # (N, B, 3)
-    # a box's lowest point: centre z minus the sum of |R_z,i| · half extent i
-    reach = np.einsum("ni,bi->nb", np.abs(grasps.rotations[:, 2, :]), half)
-    return (world[..., 2] - reach).min(axis=1)
-
-
-def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, tree=None, neighbours: int = 32,
-                        opening: float | None = None) -> np.ndarray:
-    """``(N,)`` bool: an observed point lies inside one of the open gripper's boxes.
-
-    For each box the ``neighbours`` points nearest its centre (within its half diagonal) are
-    tested exactly in the box frame, so a box with points inside is found without testing
-    all ``P`` points per grasp.
-    """
-    from scipy.spatial import cKDTree
-
-    if len(grasps) == 0 or len(points) == 0:
-        return np.zeros(len(grasps), dtype=bool)
-    tree = tree if tree is not None else cKDTree(points)
-    centres, half = gripper_boxes(spec, opening)
-    world = _box_frames(grasps, spec, centres)                                   # (N, B, 3)
-    hit = np.zeros(len(grasps), dtype=bool)
-    k = min(neighbours, len(points))
-    for b in range(len(centres)):
-        dist, index = tree.query(world[:, b], k=k, distance_upper_bound=float(np.linalg.norm(half[b])))
-        dist, index = dist.reshape(len(grasps), k), index.reshape(len(grasps), k)
-        found = np.isfinite(dist)
-        local = points[np.where(found, index, 0)] - world[:, b, None, :]          # (N, k, 3) world offsets
-        local = np.einsum("nji,nkj->nki", grasps.rotations, local)                # into the gripper frame
-        inside = np.all(np.abs(local) <= half[b], axis=-1) & found
-        hit |= inside.any(axis=1)
-    return hit
-
-
 class AntipodalPlanner:
     """GPD-like baseline (see the module docstring and :class:`AntipodalPlannerConfig`).
 
@@ -264,8 +211,9 @@ class AntipodalPlanner:
                 from scipy.spatial import cKDTree
 
                 tree = tree if tree is not None else cKDTree(pts)
-                clear = gripper_lowest_z(candidates, spec) >= cfg.table_clearance
-                clear[clear] = ~gripper_hits_points(candidates[clear], spec, pts, tree)
+                clear = gripper_lowest_z(candidates, spec, approach=cfg.approach_distance) >= cfg.table_clearance
+                clear[clear] = ~gripper_hits_points(candidates[clear], spec, pts, tree,
+                                                    approach=cfg.approach_distance)
                 candidates = candidates[clear]
             times["collision_s"] += clock() - t
             t = clock()

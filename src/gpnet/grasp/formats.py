@@ -189,8 +189,13 @@ def read_acronym_h5(path: str | os.PathLike) -> tuple[str, Grasps, dict[str, np.
 
 # ------------------------------------------------------------------ multi-object grasp sets
 def write_grasp_sets(path: str | os.PathLike, sets: dict[str, Grasps],
-                     qualities: dict[str, dict[str, np.ndarray]] | None = None) -> None:
-    """Write ``{object_id: grasps}`` by extension: ``.txt`` GPNet text, ``.h5``/``.hdf5`` gpnet sets."""
+                     qualities: dict[str, dict[str, np.ndarray]] | None = None,
+                     attrs: dict[str, str] | None = None) -> None:
+    """Write ``{object_id: grasps}`` by extension: ``.txt`` GPNet text, ``.h5``/``.hdf5`` gpnet sets.
+
+    ``attrs``: file-level string attributes of an HDF5 file (e.g. ``outcome_names``, the
+    JSON ``{code: name}`` of an ``outcome`` quality); read back by :func:`read_grasp_set_attrs`.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".txt":
@@ -205,10 +210,32 @@ def write_grasp_sets(path: str | os.PathLike, sets: dict[str, Grasps],
         with h5py.File(tmp, "w") as f:
             f.attrs["gpnet_grasp_sets"] = 1
             f.attrs["gpnet_format_version"] = FORMAT_VERSION
+            for key, value in (attrs or {}).items():
+                if key.startswith("gpnet_"):
+                    raise FileFormatError(f"attribute name {key!r} is reserved")
+                f.attrs[key] = str(value)
             for object_id, grasps in sets.items():
                 if not object_id or "/" in object_id:
                     raise FileFormatError(f"object id {object_id!r} cannot be an HDF5 group name")
                 _write_grasp_group(f.create_group(object_id), grasps, qualities.get(object_id, {}))
+
+
+def read_grasp_set_attrs(path: str | os.PathLike) -> dict[str, str]:
+    """The file-level string attributes :func:`write_grasp_sets` stored (``{}`` for text
+    files and files without any)."""
+    path = Path(path)
+    if path.suffix.lower() not in (".h5", ".hdf5"):
+        return {}
+    import h5py
+
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such file")
+    try:
+        with h5py.File(path, "r") as f:
+            return {k: (v.decode() if isinstance(v, bytes) else str(v)) for k, v in f.attrs.items()
+                    if not k.startswith("gpnet_") and isinstance(v, (str, bytes))}
+    except OSError as exc:
+        raise FileFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
 
 
 def read_grasp_sets(path: str | os.PathLike) -> dict[str, Grasps]:

@@ -15,7 +15,13 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
    :func:`decode_grasps`), drop widths >= 0.085 m, score with the grasp classifier, keep
    score >= 0.5, sort by score.
-4. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
+4. ``collision`` (optional, on by default): drop grasps whose open gripper (the
+   ``gripper``'s pads at full opening and its palm), swept over the last
+   ``approach_distance`` (0.05 m) of a straight approach along −Z, would go below the
+   table (z < 0) or hold an observed point (:func:`gpnet.grasp.collision.collision_free`).
+   The network is not told about the gripper's body, so this is where it comes in; it
+   can only see what the view saw.
+5. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
    orientation is within 60° (symmetric distance of :mod:`gpnet.grasp`) of a better one.
 
 The result is a :class:`gpnet.grasp.Grasps` (MIDPOINT centres, canonical frames) with
@@ -53,6 +59,10 @@ class PredictConfig(StageConfig):
     nms_angle_deg: float = 60.0
     max_grasps: int = 0          # 0: keep all
     seed: int = 0                # cloud subsampling and proposal subset
+    collision_check: bool = True
+    approach_distance: float = 0.05
+    table_clearance: float = 0.0
+    gripper: str = "gpnet_box"   # a bundled gripper name or a gripper folder
 
     def validate(self) -> None:
         owner = "PredictConfig"
@@ -60,7 +70,8 @@ class PredictConfig(StageConfig):
         require(0.0 <= self.score_threshold <= 1.0, owner, "score_threshold must be in [0, 1]")
         require_positive(owner, max_width=self.max_width, max_proposals=self.max_proposals)
         require_non_negative(owner, nms_distance=self.nms_distance, nms_angle_deg=self.nms_angle_deg,
-                             max_grasps=self.max_grasps)
+                             max_grasps=self.max_grasps, approach_distance=self.approach_distance)
+        require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -202,12 +213,21 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
                            cos[good].double().cpu().numpy(), score[good].double().cpu().numpy()).sorted_by_score()
     t3 = time.perf_counter()
     timings["num_scored"] = int(pi.shape[0])
+    timings["num_above_threshold"] = len(grasps)
+    if config.collision_check and len(grasps):
+        from gpnet.grasp.collision import collision_free
+        from gpnet.gripper import load_gripper
+
+        free = collision_free(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
+                              approach=config.approach_distance, table_clearance=config.table_clearance)
+        grasps = grasps[np.nonzero(free)[0]]
+    t35 = time.perf_counter()
     if config.nms and len(grasps):
         grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
     if config.max_grasps:
         grasps = grasps[:config.max_grasps]
     t4 = time.perf_counter()
-    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, nms=t4 - t3)
+    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, collision=t35 - t3, nms=t4 - t35)
     return grasps
 
 

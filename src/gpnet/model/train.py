@@ -43,7 +43,7 @@ from gpnet import __version__
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
 from gpnet.data.labels import LabelConfig, view_targets
 from gpnet.errors import ConfigError, GpnetError, InputError
-from gpnet.io import atomic_write_text, write_json
+from gpnet.io import atomic_write_text, file_sha256, write_json
 from gpnet.model.batch import as_view, object_ids_of, open_source
 from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
 from gpnet.model.losses import closest_cos_error, gpnet_loss, sample_step_targets
@@ -269,7 +269,8 @@ def _check_resume_config(saved: dict, model_config: GPNetConfig, config: TrainCo
 # ---------------------------------------------------------------------------- train
 def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model_config: GPNetConfig | None = None,
           resume: bool = False, device: str = "cpu", progress: bool = False,
-          on_epoch: Callable[[dict], None] | None = None) -> dict[str, Any]:
+          on_epoch: Callable[[dict], None] | None = None,
+          init: str | os.PathLike | None = None) -> dict[str, Any]:
     """Train (or continue training) GPNet; returns the last epoch's metrics row.
 
     Args:
@@ -279,6 +280,10 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
             on ``resume`` the model config is read from the run and ``config`` may only change
             ``epochs``, ``max_val_views`` and ``checkpoint_every``.
         resume: continue from ``out/checkpoints/last.pt``.
+        init: a checkpoint whose weights start a *new* run (fine-tuning, or a second sitting
+            with changed loss settings); its model config is used when ``model_config`` is
+            None and must equal ``model_config`` otherwise.  The optimiser starts fresh.
+            Recorded (path and SHA-256) in the run's ``config.json``.
         device: ``cpu``, ``cuda`` or ``cuda:N`` (under torchrun each rank takes its LOCAL_RANK GPU).
     """
     config = config or TrainConfig()
@@ -296,6 +301,17 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
         _check_resume_config(saved, model_config, config, data_desc)
     elif (ckpt_dir / "last.pt").exists():
         raise GpnetError(f"{out} already holds a run; pass --resume to continue it or choose a new --out")
+    init_payload = init_desc = None
+    if init is not None and not resume:
+        init_payload = load_checkpoint(init)
+        init_config = GPNetConfig.from_dict(init_payload["model_config"])
+        if model_config is not None and model_config != init_config:
+            raise ConfigError(f"--init {init}: the checkpoint's model config differs from the requested one "
+                              "(leave the model size out to take the checkpoint's)")
+        model_config = init_config
+        init_desc = {"path": str(init), "sha256": file_sha256(init)}
+    elif init is not None and saved is not None:
+        init_desc = saved.get("init")
     model_config = model_config or GPNetConfig()
 
     source = open_source(data)
@@ -312,6 +328,8 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
         model = GPNet(model_config)
+    if init_payload is not None:
+        model.load_state_dict(init_payload["model_state"])
     model = model.to(d.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     history: list[dict] = []
@@ -326,6 +344,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / "config.json", {
             "model": model_config.to_dict(), "train": config.to_dict(), "data": data_desc,
+            "init": init_desc if init_desc is not None else (saved or {}).get("init"),
             "split": {"train_objects": train_objects, "val_objects": val_objects,
                       "train_views": int(len(train_idx)), "val_views": int(len(val_idx))},
             "world_size": d.world, "device": str(d.device), "versions": _versions(),

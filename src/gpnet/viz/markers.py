@@ -86,6 +86,24 @@ def score_colours(scores: np.ndarray, cmap: str = "viridis", vmin: float | None 
     return out
 
 
+def outcome_legend(statuses: np.ndarray, names: dict[int, str] | None = None) -> list[tuple[str, np.ndarray]]:
+    """``[(label, rgb (3,))]`` for each outcome code present in ``statuses``, in code order:
+    ``"0 success"`` when ``names`` knows the code, ``"code 7"`` otherwise (grey entries for
+    codes outside the palette share one ``"other"`` label)."""
+    codes = np.unique(np.asarray(statuses).reshape(-1).astype(np.int64))
+    names = names or {}
+    legend, other = [], False
+    for code in codes.tolist():
+        if 0 <= code < len(_OUTCOME_PALETTE):
+            label = f"{code} {names[code]}" if code in names else f"code {code}"
+            legend.append((label, _OUTCOME_PALETTE[code]))
+        else:
+            other = True
+    if other:
+        legend.append(("other", NAN_COLOUR))
+    return legend
+
+
 def outcome_colours(statuses: np.ndarray) -> np.ndarray:
     """``(N, 3)`` RGB in [0, 1] for outcome codes ``(N,)``: green success (0), a distinct
     colour per failure code (0–7), grey for anything else."""

@@ -67,7 +67,7 @@ def render_grasps_png(path: str | os.PathLike, grasps: Grasps, colours: np.ndarr
                       mesh: tuple[np.ndarray, np.ndarray] | None = None, points: np.ndarray | None = None,
                       gripper: GripperSpec | None = None, title: str = "", max_grasps: int = 50,
                       elevation: float = 30.0, azimuth: float = -60.0, size_px: tuple[int, int] = (1000, 520),
-                      seed: int = 0) -> Path:
+                      seed: int = 0, legend=None) -> Path:
     """Draw the first ``max_grasps`` of ``grasps`` (ranked: best first) to a PNG, atomically.
 
     Args:
@@ -78,6 +78,8 @@ def render_grasps_png(path: str | os.PathLike, grasps: Grasps, colours: np.ndarr
         points: ``(P, 3)`` observed points in the same frame, or None.
         max_grasps: grasps drawn at most (best first).
         seed: seeds the subsampling of big meshes and clouds.
+        legend: ``[(label, rgb (3,))]`` drawn under the panels (e.g.
+            :func:`gpnet.viz.markers.outcome_legend`), or None.
     Returns:
         the PNG path.
     """
@@ -130,6 +132,12 @@ def render_grasps_png(path: str | os.PathLike, grasps: Grasps, colours: np.ndarr
         ax.set_title(f"{name} ({len(segments)} of {len(grasps)} grasps)", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
+    if legend:
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([0], [0], color=np.clip(np.asarray(rgb, dtype=float), 0, 1), linewidth=3, label=str(label))
+                   for label, rgb in legend]
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
     import io
 
     buffer = io.BytesIO()

@@ -1,0 +1,125 @@
+"""Kinematic checks of an open parallel-jaw gripper against the table and an observed cloud.
+
+The gripper is three boxes in its own frame (:mod:`gpnet.grasp` convention, SIMULATOR
+origin at the pads' mid-height, ``spec.centre_offset`` along +Z from the MIDPOINT centre):
+the two finger pads with their inner faces at ``±opening / 2`` and the palm.  An
+``approach`` distance (m) grows every box along +Z by that much, so a check covers the
+whole straight approach along −Z from the pre-grasp ``approach`` back (the seed protocol's
+5 cm approach) down to the grasp.
+
+These are the checks GPD and the GPNet reference recipe make before any physics: cheap
+(a k-d tree query per box), conservative only in that a box is tested against the points
+actually observed (occluded surface cannot be checked).
+
+All lengths in metres; grasps in the world frame (MIDPOINT centres, :class:`Grasps`);
+``spec`` is a :class:`gpnet.gripper.GripperSpec` (``max_opening``, ``pad_size``,
+``palm_size``, ``palm_centre_z``, ``centre_offset``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gpnet.grasp.container import Grasps
+
+
+def gripper_boxes(spec, opening: float | None = None, approach: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The open gripper's boxes in its own (SIMULATOR) frame.
+
+    Args:
+        spec: the gripper description.
+        opening: finger inner-face distance (m); default ``spec.max_opening``.
+        approach: sweep length along +Z (m) the boxes are grown by (0: the pose alone).
+    Returns:
+        centres ``(3, 3)`` and half extents ``(3, 3)`` (m) of the left finger, the right
+        finger and the palm.
+    """
+    if approach < 0:
+        raise ValueError(f"approach must be >= 0, got {approach}")
+    w = spec.max_opening if opening is None else float(opening)
+    pad, palm = np.asarray(spec.pad_size, float), np.asarray(spec.palm_size, float)
+    x = w / 2.0 + pad[0] / 2.0
+    centres = np.array([[-x, 0.0, 0.0], [x, 0.0, 0.0], [0.0, 0.0, spec.palm_centre_z]])
+    half = np.stack([pad / 2.0, pad / 2.0, palm / 2.0])
+    centres[:, 2] += approach / 2.0
+    half[:, 2] += approach / 2.0
+    return centres, half
+
+
+def box_centres_world(grasps: Grasps, spec, centres: np.ndarray) -> np.ndarray:
+    """World positions ``(N, B, 3)`` of box centres ``(B, 3)`` (gripper frame) at each grasp."""
+    origins = grasps.centres + spec.centre_offset * grasps.rotations[:, :, 2]
+    return origins[:, None, :] + np.einsum("nij,bj->nbi", grasps.rotations, centres)
+
+
+def gripper_lowest_z(grasps: Grasps, spec, opening: float | None = None, approach: float = 0.0) -> np.ndarray:
+    """``(N,)`` lowest world z (m) of the open gripper's (swept) boxes at each grasp."""
+    centres, half = gripper_boxes(spec, opening, approach)
+    world = box_centres_world(grasps, spec, centres)                              # (N, B, 3)
+    # a box's lowest point: centre z minus the sum of |R_z,i| · half extent i
+    reach = np.einsum("ni,bi->nb", np.abs(grasps.rotations[:, 2, :]), half)
+    return (world[..., 2] - reach).min(axis=1)
+
+
+def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, tree=None, opening: float | None = None,
+                        approach: float = 0.0) -> np.ndarray:
+    """``(N,)`` bool: an observed point ``(P, 3)`` lies inside one of the open gripper's boxes.
+
+    Exact: for each box, the points within its half diagonal of its centre (one k-d tree
+    ball query for all grasps) are tested in the box frame.  ``tree``: a
+    ``scipy.spatial.cKDTree`` of ``points`` when the caller already has one.
+    :func:`gripper_hits_points_naive` is the brute-force twin the tests compare with.
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(grasps) == 0 or len(points) == 0:
+        return np.zeros(len(grasps), dtype=bool)
+    tree = tree if tree is not None else cKDTree(points)
+    centres, half = gripper_boxes(spec, opening, approach)
+    world = box_centres_world(grasps, spec, centres)                              # (N, B, 3)
+    hit = np.zeros(len(grasps), dtype=bool)
+    for b in range(len(centres)):
+        near = tree.query_ball_point(world[:, b], r=float(np.linalg.norm(half[b])), return_sorted=False)
+        counts = np.fromiter((len(v) for v in near), dtype=np.int64, count=len(near))
+        if not counts.sum():
+            continue
+        grasp_of = np.repeat(np.arange(len(grasps)), counts)                     # (K,)
+        index = np.fromiter((i for v in near for i in v), dtype=np.int64, count=int(counts.sum()))
+        local = np.einsum("kji,kj->ki", grasps.rotations[grasp_of], points[index] - world[grasp_of, b])
+        inside = np.all(np.abs(local) <= half[b], axis=1)
+        hit[grasp_of[inside]] = True
+    return hit
+
+
+def gripper_hits_points_naive(grasps: Grasps, spec, points: np.ndarray, opening: float | None = None,
+                              approach: float = 0.0) -> np.ndarray:
+    """Reference twin of :func:`gripper_hits_points`: every point against every box."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    centres, half = gripper_boxes(spec, opening, approach)
+    out = np.zeros(len(grasps), dtype=bool)
+    for n in range(len(grasps)):
+        origin = grasps.centres[n] + spec.centre_offset * grasps.rotations[n, :, 2]
+        local = (points - origin) @ grasps.rotations[n]                          # gripper-frame points
+        for b in range(len(centres)):
+            if np.any(np.all(np.abs(local - centres[b]) <= half[b], axis=1)):
+                out[n] = True
+    return out
+
+
+def collision_free(grasps: Grasps, spec, points: np.ndarray, approach: float = 0.0, table_clearance: float = 0.0,
+                   opening: float | None = None) -> np.ndarray:
+    """``(N,)`` bool: the open gripper, swept over ``approach``, stays above
+    ``z = table_clearance`` and holds none of ``points``."""
+    if len(grasps) == 0:
+        return np.zeros(0, dtype=bool)
+    above = gripper_lowest_z(grasps, spec, opening, approach) >= table_clearance
+    free = above.copy()
+    if above.any():
+        free[above] = ~gripper_hits_points(grasps[np.nonzero(above)[0]], spec, points, opening=opening,
+                                           approach=approach)
+    return free
+
+
+__all__ = ["gripper_boxes", "box_centres_world", "gripper_lowest_z", "gripper_hits_points",
+           "gripper_hits_points_naive", "collision_free"]
