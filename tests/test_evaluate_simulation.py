@@ -143,3 +143,25 @@ def test_seed_protocol_adapter_passes_prepared_object_pose_and_gripper():
     assert seen == {"prepared": "prepared:a", "pose": pose, "n": 3, "gripper": "gpnet_box", "seed": 7}
     assert result.outcome_counts()["dropped"] == 1
     np.testing.assert_allclose(result.mean_success(), [100.0, 100.0, 50.0, 200 / 3])
+
+
+def test_seed_adapter_judges_the_lift_not_the_predicted_contacts(tmp_path):
+    """The contact-mismatch case of the seed protocol (fingers close on a 50 mm box, the
+    grasp claims 70 mm) fails as an annotation check but is a successful grasp for a planner."""
+    from sim_objects import make_box_object, standing_pose
+
+    from gpnet.evaluate.simulation import SeedProtocolSimulator, without_contacts
+    from gpnet.sim import Outcome
+
+    box = make_box_object(tmp_path)
+    pose = standing_pose(box)
+    claims_70mm = Grasps.from_contacts(np.array([[-0.035, 0.0, 0.05]]), np.array([[0.035, 0.0, 0.05]]),
+                                       np.array([np.pi / 2]))
+    stripped = without_contacts(claims_70mm)
+    assert np.isnan(stripped.contacts).all() and np.isnan(stripped.widths).all()
+    np.testing.assert_array_equal(stripped.centres, claims_70mm.centres)
+    np.testing.assert_array_equal(stripped.rotations, claims_70mm.rotations)
+    planner_view = SeedProtocolSimulator(lambda oid: (box, pose))
+    annotation_view = SeedProtocolSimulator(lambda oid: (box, pose), check_contacts=True)
+    assert planner_view.simulate("box", claims_70mm).tolist() == [int(Outcome.SUCCESS)]
+    assert annotation_view.simulate("box", claims_70mm).tolist() == [int(Outcome.CONTACT_MISMATCH)]

@@ -86,7 +86,11 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
             from gpnet.sim import Outcome, simulate_seed
 
             start = time.perf_counter()
-            seed_outcome = np.asarray(simulate_seed(prepared, pose, simulated, load_gripper(), seed=seed).outcome)
+            from gpnet.evaluate.simulation import without_contacts
+
+            # a planner's grasp is judged by the lift, not by the annotation-time contact check
+            seed_outcome = np.asarray(simulate_seed(prepared, pose, without_contacts(simulated), load_gripper(),
+                                                    seed=seed).outcome)
             row["seed_sim_s"] = time.perf_counter() - start
             row["seed_success"] = _success_percent(seed_outcome, int(Outcome.SUCCESS))
     return {"row": row, "grasps": grasps, "simulated": simulated, "outcome": outcome, "points": observed.points,

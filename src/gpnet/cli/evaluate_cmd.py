@@ -52,6 +52,8 @@ def evaluate(
     rule: bool = typer.Option(False, "--rule", help="Rule-based success/coverage@k% (default when --sim is not given)."),
     sim: bool = typer.Option(False, "--sim", help="Simulation-based success@k%."),
     protocol: str = typer.Option("gpnet", "--protocol", help="Simulation protocol: gpnet (meshes as they are) or seed."),
+    check_contacts: bool = typer.Option(False, "--check-contacts", help="Seed protocol: also fail a grasp whose closed "
+                                        "fingers miss its own predicted contacts/width (the annotation check)."),
     centre_threshold: float = typer.Option(0.025, help="Rule match: max centre distance (m)."),
     angle_threshold: float = typer.Option(30.0, help="Rule match: max orientation difference (degrees)."),
     no_symmetry: bool = typer.Option(False, "--no-symmetry", help="Rule match: do not treat the 180° twin as the same grasp."),
@@ -104,7 +106,7 @@ def evaluate(
             from gpnet.evaluate.inputs import DatasetGroundTruth
 
             dataset = DatasetGroundTruth(data, split)
-            simulator = SeedProtocolSimulator(dataset.seed_target)
+            simulator = SeedProtocolSimulator(dataset.seed_target, check_contacts=check_contacts)
             ids = dataset.object_ids()
         progress, total = _progress(len(ids), "simulating")
         with progress:

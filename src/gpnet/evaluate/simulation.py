@@ -98,14 +98,21 @@ class SeedProtocolSimulator:
     ``load_target(object_id) -> (prepared_object, scene_pose (4, 4))`` gives what the trial
     needs for an evaluated id (e.g. :meth:`gpnet.evaluate.inputs.DatasetGroundTruth.seed_target`);
     outcome names come from :class:`gpnet.sim.outcomes.Outcome`.
+
+    A planner's grasp is judged by what the gripper does: approach, close, lift and shake.
+    The seed protocol's annotation-time comparison of the closed fingers with the
+    candidate's own contacts and width (``CONTACT_MISMATCH``) is a check of an analytic
+    label, not of a grasp, so it is skipped (:func:`without_contacts`) unless
+    ``check_contacts`` is set.
     """
 
     success_code = 0
 
     def __init__(self, load_target: Callable[[str], tuple[Any, np.ndarray]], config: Any = None,
                  gripper: Any = None, seed: int = 0, simulate_fn: Callable[..., Any] | None = None,
-                 status_names: dict[int, str] | None = None):
+                 status_names: dict[int, str] | None = None, check_contacts: bool = False):
         self._load = load_target
+        self.check_contacts = check_contacts
         self.config = config
         self.gripper = gripper
         self.seed = seed
@@ -129,7 +136,16 @@ class SeedProtocolSimulator:
 
             gripper = load_gripper()
         prepared, pose = self._load(object_id)
+        if not self.check_contacts:
+            grasps = without_contacts(grasps)
         return statuses_of(fn(prepared, pose, grasps, gripper, self.config, self.seed), len(grasps))
+
+
+def without_contacts(grasps: Grasps) -> Grasps:
+    """The same poses with unknown (NaN) contacts and widths: the seed protocol then skips
+    its contact and width comparison (everything else about a trial is unchanged)."""
+    n = len(grasps)
+    return grasps.replace(contacts=np.full((n, 2, 3), np.nan), widths=np.full(n, np.nan))
 
 
 def statuses_of(result: Any, n: int) -> np.ndarray:
