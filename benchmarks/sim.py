@@ -24,6 +24,20 @@ so no contact comparison), with the outcome counts and physics steps per trial.
 before/after outcome cross-table and whether the measured quantities are bit-identical, so
 a speed-up can be checked not to change what the protocol measures.
 
+Where a GPNet-protocol trial's time goes (``--phases``, :func:`bench_gpnet_phases`): the
+reference grasps are run once more with every physics step timed and attributed to its
+phase (the one-step collision test; closing sub-phases before the pads touch the object;
+closing with contact; the lift).  On the 2-core CPU box (every 8th reference grasp, 300
+trials, 13.0 trials/s per core): 78 % of the CPU time is ``stepSimulation``; per trial, 49
+free-closing steps at ~6,600 steps/s, 52 contact-closing steps at ~2,300 steps/s and 64 lift
+steps at ~2,100 steps/s.  ``perf`` puts ~45 % of all samples in Bullet's multibody constraint
+solver (the friction-cone rows that spinning and rolling friction add to every contact,
+the contact rows, and the multibody acceleration deltas) at the original's 50 iterations;
+the solver does not converge early (a residual threshold of 1e-5 to 1e-3 saves < 10 % and
+flips 1–2 % of outcomes).  The ≥ 100 trials/s/core target therefore needs ~6x fewer
+contact steps or ~6x cheaper ones, and neither exists without changing the physics the
+statuses come from (see ``gpnet.sim.gpnet_protocol``).
+
 Each protocol has its own ``bench_<protocol>`` function returning a dict of figures.
 """
 
@@ -289,6 +303,64 @@ def bench_seed(shared: Path | None = None, grasps_per_object: int = 12, referenc
     return figures
 
 
+def bench_gpnet_phases(shared: Path, stride: int = 8) -> dict:
+    """Physics steps and CPU time per trial phase of the GPNet protocol (reused worlds).
+
+    Subclasses :class:`gpnet.sim.gpnet_protocol.GpnetWorld` only to time each step; the
+    statuses are the ordinary ones (printed with their agreement as a check)."""
+    from gpnet.grasp import CentreConvention, Grasps
+    from gpnet.sim import GpnetProtocolConfig, load_gpnet_object
+    from gpnet.sim import gpnet_protocol as gp
+
+    phase = ["collision test"]
+    totals: dict[str, list[float]] = {}
+
+    class TimedWorld(gp.GpnetWorld):
+        def trial(self, position, quaternion):
+            phase[0] = "collision test"
+            return super().trial(position, quaternion)
+
+        def _step(self):
+            t = time.process_time()
+            super()._step()
+            entry = totals.setdefault(phase[0], [0, 0.0])
+            entry[0] += 1
+            entry[1] += time.process_time() - t
+
+        def _close_to(self, gripper, position, quaternion, finger_joint, first):
+            touching = self.client.getContactPoints(gripper, self.body)
+            phase[0] = "closing, in contact" if touching else "closing, free"
+            return super()._close_to(gripper, position, quaternion, finger_joint, first)
+
+        def _lift(self, *args):
+            phase[0] = "lift"
+            return super()._lift(*args)
+
+    rows = load_reference(shared, stride)
+    reference = np.array([int(r["status"]) for r in rows])
+    ours = np.zeros(len(rows), np.int8)
+    config = GpnetProtocolConfig()
+    cpu0 = time.process_time()
+    for object_id, idx in _grouped(rows).items():
+        values = np.array([[float(rows[i][k]) for k in ("x", "y", "z", "qw", "qx", "qy", "qz")] for i in idx])
+        grasps = Grasps.from_centre_quaternion(values[:, :3], values[:, 3:], convention=CentreConvention.SIMULATOR)
+        mesh = shared / "objects" / "gpnet-train" / f"{object_id}.obj"
+        obj = load_gpnet_object(mesh, config.mass_per_volume)
+        for start in range(0, len(idx), config.trials_per_world):
+            with TimedWorld(mesh, config, obj) as world:
+                chunk = idx[start:start + config.trials_per_world]
+                ours[chunk] = world.run(grasps[start:start + config.trials_per_world]).status
+    cpu = time.process_time() - cpu0
+    stepping = sum(v[1] for v in totals.values())
+    print(f"\n[gpnet protocol, phases] {len(rows)} trials in {cpu:.1f} CPU s ({len(rows) / cpu:.1f} trials/s/core), "
+          f"same status as the original {np.mean(ours == reference) * 100:.1f} %; stepSimulation {stepping / cpu * 100:.0f} %")
+    print("phase                  steps/trial  steps/s  share of CPU")
+    for name, (steps, seconds) in totals.items():
+        print(f"{name:<22} {steps / len(rows):11.1f} {steps / max(seconds, 1e-9):8.0f} {seconds / cpu * 100:10.1f} %")
+    return {"trials": len(rows), "cpu_seconds": cpu, "stepping_share": stepping / cpu,
+            "phases": {k: {"steps": v[0], "cpu_seconds": v[1]} for k, v in totals.items()}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[2] / "shared")
@@ -300,7 +372,11 @@ def main() -> None:
     parser.add_argument("--seed-stride", type=int, default=6, help="seed: every k-th grasp of a reference object")
     parser.add_argument("--seed-save", type=Path, help="seed: save every trial's results to this .npz")
     parser.add_argument("--seed-compare", type=Path, help="seed: compare with results saved by --seed-save")
+    parser.add_argument("--phases", action="store_true", help="gpnet: only the per-phase step profile")
     args = parser.parse_args()
+    if args.phases:
+        bench_gpnet_phases(args.shared, args.stride)
+        return
     if args.protocol in ("gpnet", "all"):
         bench_gpnet(args.shared, args.stride, tuple(args.modes.split(",")))
     if args.protocol in ("seed", "all"):
