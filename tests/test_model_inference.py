@@ -176,16 +176,51 @@ def test_cli_predict_from_rendered_object_and_depth(tmp_path, ckpt):
     depth, mask, camera, pose = _top_down_view()
     view = View(depth=depth, rgb=np.zeros(depth.shape + (3,), np.uint8), mask=mask, camera=camera)
     write_view(tmp_path / "obj" / "views" / "000", view, previews=False)
+    # the tiny test network's grasps are not antipodal: the friction-cone check is off here
     assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "0", "--checkpoint", str(ckpt),
-                 "--out", str(tmp_path / "a.txt"), "--no-nms"]) == 0
-    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False))
+                 "--out", str(tmp_path / "a.txt"), "--no-nms", "--friction-cone", "0"]) == 0
+    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False, friction_cone_deg=0.0))
     assert len(direct) > 0
     np.testing.assert_allclose(read_grasp_sets(tmp_path / "a.txt")["obj"].centres, direct.centres, atol=1e-9)
     np.save(tmp_path / "depth.npy", np.where(mask == 0, depth, 0).astype(np.float32))
     np.save(tmp_path / "pose.npy", pose)
     assert main(["predict", "--depth", str(tmp_path / "depth.npy"), "--intrinsics", "200,200,40,30",
                  "--camera-pose", str(tmp_path / "pose.npy"), "--checkpoint", str(ckpt), "--no-nms",
-                 "--out", str(tmp_path / "b.h5")]) == 0
+                 "--friction-cone", "0", "--out", str(tmp_path / "b.h5")]) == 0
     np.testing.assert_allclose(read_grasp_sets(tmp_path / "b.h5")["depth"].centres, direct.centres, atol=1e-6)
     assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "3", "--checkpoint", str(ckpt),
                  "--out", str(tmp_path / "c.txt")]) == 1
+
+
+def test_friction_cone_check_keeps_axes_along_the_inward_normal(ckpt, points):
+    from gpnet.model.inference import inside_friction_cone
+
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(600, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    centre = np.array([0.0, 0.0, 0.08])
+    sphere = torch.tensor(centre + 0.04 * d)
+    idx = torch.arange(0, 600, 10)
+    p = sphere[idx].numpy()
+    inward = torch.tensor(p + 0.5 * (centre - p))                      # towards the sphere's centre
+    tangent_dir = np.cross(centre - p, [0.3, 0.5, 0.8])
+    tangent = torch.tensor(p + 0.02 * tangent_dir / np.linalg.norm(tangent_dir, axis=1, keepdims=True))
+    outward = torch.tensor(p - 0.5 * (centre - p))
+    assert inside_friction_cone(sphere, idx, inward, 30.0).all()
+    assert not inside_friction_cone(sphere, idx, tangent, 30.0).any()
+    assert not inside_friction_cone(sphere, idx, outward, 30.0).any()
+    assert inside_friction_cone(sphere, idx, tangent, 100.0).all()    # a wide cone takes the tangent
+    # in predict: every kept grasp passes, and the check only removes grasps
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          friction_cone_deg=0.0)
+    everything = predict(points, checkpoint=ckpt, config=loose)
+    checked = predict(points, checkpoint=ckpt, config=loose.replace(friction_cone_deg=60.0))
+    assert len(checked) < len(everything)
+    from gpnet.model.inference import load_model
+    from gpnet.model.network import prepare_cloud
+
+    x = prepare_cloud(points, load_model(ckpt).config).double()          # the cloud predict saw
+    near = torch.cdist(torch.tensor(checked.contacts[:, 0]), x).argmin(1)
+    assert inside_friction_cone(x, near, torch.tensor(checked.centres), 60.0 + 1.0).all()
+    with pytest.raises(Exception, match="friction_cone_deg"):
+        PredictConfig(friction_cone_deg=-1.0)

@@ -5,7 +5,8 @@ import pytest
 import torch
 from hypothesis import given, settings, strategies as st
 
-from gpnet.model.ops import (ball_query, ball_query_naive, farthest_point_sample, farthest_point_sample_naive,
+from gpnet.model.ops import (ball_query, ball_query_naive, estimate_normals, estimate_normals_naive,
+                             farthest_point_sample, farthest_point_sample_naive,
                              group_points, group_points_naive, three_nn_interpolate, three_nn_interpolate_naive)
 
 
@@ -64,3 +65,37 @@ def test_three_nn_interpolate_reproduces_known_points():
     known = _cloud(5, 1, 10)
     feats = torch.randn(1, 10, 3, dtype=torch.float64)
     np.testing.assert_allclose(three_nn_interpolate(known, known, feats).numpy(), feats.numpy(), atol=1e-6)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(4, 60), k=st.integers(3, 20))
+def test_normals_match_naive(seed, n, k):
+    pts = np.random.default_rng(seed).uniform(-1, 1, (n, 3))
+    fast = estimate_normals(torch.tensor(pts), k, chunk=7).numpy()
+    naive = estimate_normals_naive(pts, k)
+    assert np.allclose(np.linalg.norm(fast, axis=1), 1.0)
+    # eigenvectors of (nearly) repeated eigenvalues are not unique: compare where the patch is clearly flat
+    c = []
+    for p in pts:
+        nb = pts[np.argsort(np.linalg.norm(pts - p, axis=1), kind="stable")[:min(k, n)]]
+        w = np.linalg.eigvalsh(np.cov((nb - nb.mean(0)).T, bias=True))
+        c.append(w[1] - w[0] > 1e-3 * max(w[2], 1e-12))
+    c = np.array(c)
+    np.testing.assert_allclose(fast[c], naive[c], atol=1e-6)
+
+
+def test_normals_of_a_sphere_point_outward_and_of_a_plane_along_z():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(800, 3))
+    sphere = d / np.linalg.norm(d, axis=1, keepdims=True) * 0.05 + [0.1, 0.0, 0.1]
+    n = estimate_normals(torch.tensor(sphere, dtype=torch.float32), 16).numpy()
+    radial = (sphere - [0.1, 0.0, 0.1]) / 0.05
+    assert np.einsum("ij,ij->i", n, radial).min() > 0.95
+    plane = np.c_[rng.uniform(-0.1, 0.1, (300, 2)), np.zeros(300)]
+    npl = estimate_normals(torch.tensor(plane[None]), 12)[0].numpy()   # batched input
+    assert np.abs(npl[:, 2]).min() > 0.999
+    sub = torch.tensor([3, 0, 3, 799])
+    full = estimate_normals(torch.tensor(sphere), 16)
+    torch.testing.assert_close(estimate_normals(torch.tensor(sphere), 16, query_index=sub), full[sub])
+    with pytest.raises(ValueError):
+        estimate_normals(torch.tensor(sphere)[None], 16, query_index=sub)

@@ -176,6 +176,9 @@ def register(app: typer.Typer) -> None:
                                        "or the observed cloud."),
         approach: float = typer.Option(0.05, "--approach", min=0.0, help="Approach length (m) the collision check "
                                        "sweeps along -Z."),
+        friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
+                                            "closing axis is farther than this (degrees) from the contact's inward "
+                                            "normal (0: off)."),
         max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
         threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default; 1 is "
@@ -201,7 +204,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--out {out}: use a .h5 or .txt file name")
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
-        config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach)
+        config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
+                               friction_cone_deg=friction_cone)
         if cloud is not None:
             grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
             name = cloud.stem

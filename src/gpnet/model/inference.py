@@ -13,8 +13,13 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    ``max_proposals`` = 10,000 when there are more), antipodal score, regressed centre and cos θ.
 3. ``scoring``: keep antipodal > 0.5, decode the grasp (contact ``p``, centre ``c``: the
    other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
-   :func:`decode_grasps`), drop widths >= 0.085 m, score with the grasp classifier, keep
-   score >= 0.5, sort by score.
+   :func:`decode_grasps`), drop widths >= 0.085 m, drop grasps whose closing axis
+   ``p → c`` leaves the friction cone of the observed contact (``friction_cone_deg``, 30°:
+   the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`;
+   every annotated grasp satisfies it by construction, since the sampler keeps only
+   pairs inside both friction cones, so this keeps the decoded grasps inside the
+   distribution the grasp classifier was trained on), score with the grasp classifier,
+   keep score >= 0.5, sort by score.
 4. ``collision`` (optional, on by default): drop grasps whose open gripper (the
    ``gripper``'s pads at full opening and its palm), swept over the last
    ``approach_distance`` (0.05 m) of a straight approach along −Z, would go below the
@@ -59,6 +64,7 @@ class PredictConfig(StageConfig):
     nms_angle_deg: float = 60.0
     max_grasps: int = 0          # 0: keep all
     seed: int = 0                # cloud subsampling and proposal subset
+    friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
@@ -72,6 +78,7 @@ class PredictConfig(StageConfig):
         require_non_negative(owner, nms_distance=self.nms_distance, nms_angle_deg=self.nms_angle_deg,
                              max_grasps=self.max_grasps, approach_distance=self.approach_distance)
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
+        require(0.0 <= self.friction_cone_deg <= 180.0, owner, "friction_cone_deg must be in [0, 180] (0: off)")
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -169,6 +176,20 @@ def decode_grasps(contacts, centres, cos, scores) -> Grasps:
                   scores=np.asarray(scores, dtype=np.float64))
 
 
+def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
+                         half_angle_deg: float, neighbours: int = 16) -> torch.Tensor:
+    """``(Q,)`` bool: the closing axis from contact ``points[contact_index]`` to ``centres (Q, 3)``
+    is within ``half_angle_deg`` of the inward surface normal at the contact (PCA normal of
+    the cloud ``points (P, 3)``, oriented away from its centroid; see
+    :func:`gpnet.model.ops.estimate_normals`)."""
+    from gpnet.model.ops import estimate_normals
+
+    used, inverse = torch.unique(contact_index, return_inverse=True)
+    normals = estimate_normals(points, neighbours, query_index=used)[inverse]
+    axis = torch.nn.functional.normalize(centres - points[contact_index], dim=-1)
+    return (axis * -normals).sum(-1) > math.cos(math.radians(half_angle_deg))
+
+
 def _sync(device) -> None:
     if torch.device(device).type == "cuda":
         torch.cuda.synchronize()
@@ -205,6 +226,8 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     p = x[pi]
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < config.max_width) & (width > 1e-4)
+    if config.friction_cone_deg > 0 and bool(ok.any()):
+        ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
     score = torch.sigmoid(model.score_grasps(x, features, pi, centre, cos, candidates=candidates))
     good = score >= config.score_threshold
