@@ -209,3 +209,41 @@ def test_trains_on_a_torch_dataset_of_view_dicts(tmp_path, views):
     row = train(ds, tmp_path / "run", TrainConfig(epochs=1, val_fraction=0.5, **FAST), TINY)
     assert ds.loads == 4  # object ids came from .index: each view loaded once (2 train + 2 validation)
     assert row["val_views"] == 2 and np.isfinite(row["train_total"])
+
+
+def test_decoded_grasp_labels_follow_the_targets():
+    from gpnet.model.losses import StepTargets, decoded_grasp_labels
+
+    r = 0.038
+    q = 4
+    anchor = torch.zeros(q, 3)
+    target_offset = torch.tensor([[0.2, 0.0, 0.0]] * q)          # target centre = a − r·offset
+    cos_targets = torch.zeros(q, 9)
+    cos_targets[:, 0] = 0.5
+    mask = torch.zeros(q, 9, dtype=torch.bool)
+    mask[:3, 0] = True                                            # proposal 3 has no successful pitch
+    st = StepTargets(prop_point=torch.zeros(q, dtype=torch.long), prop_anchor=anchor,
+                     prop_label=torch.tensor([1.0, 1.0, 1.0, 1.0]), prop_offset=target_offset, prop_cos=cos_targets,
+                     prop_cos_mask=mask, grasp_point=torch.zeros(1, dtype=torch.long), grasp_centre=torch.zeros(1, 3),
+                     grasp_cos=torch.zeros(1), grasp_label=torch.zeros(1), grasp_weight=torch.ones(1))
+    far = 0.2 + 0.02 / r                                          # 2 cm from the target centre
+    offsets = torch.tensor([[0.2, 0.0, 0.0], [far, 0.0, 0.0], [0.2, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    cos = torch.tensor([0.55, 0.5, 0.9, 0.5])                     # #2's pitch is off by 0.4
+    labels = decoded_grasp_labels(st, offsets, cos, r, centre_tolerance=0.01, cos_tolerance=0.2)
+    assert labels.tolist() == [1.0, 0.0, 0.0, 0.0]
+    assert decoded_grasp_labels(st, offsets, cos, r, 0.03, 0.5).tolist() == [1.0, 1.0, 1.0, 0.0]
+
+
+def test_training_on_decoded_grasps(tmp_path, views):
+    rows = []
+    cfg = TrainConfig(epochs=2, val_fraction=0.5, decoded_grasps_per_view=32, **FAST)
+    train(views, tmp_path / "run", cfg, TINY, on_epoch=rows.append)
+    assert all(r["train_decoded"] > 0 and r["val_decoded"] > 0 for r in rows)
+    assert rows[-1]["train_total"] > rows[-1]["train_antipodal"] + rows[-1]["train_grasp"]
+    header = _csv(tmp_path / "run" / "metrics.csv")[0]
+    assert "train_decoded" in header and "val_decoded" in header
+    plain = []
+    train(views, tmp_path / "plain", cfg.replace(decoded_grasps_per_view=0), TINY, on_epoch=plain.append)
+    assert all(r["train_decoded"] == 0 for r in plain)
+    with pytest.raises(ConfigError, match="decoded_grasps_per_view"):
+        TrainConfig(decoded_grasps_per_view=-1)

@@ -125,6 +125,9 @@ def register(app: typer.Typer) -> None:
         init: Optional[Path] = typer.Option(None, "--init", help="Start a new run from this checkpoint's weights "
                                             "(its model size is used; the optimiser starts fresh)."),
         offset_weight: float = typer.Option(1.0, "--offset-weight", min=0.0, help="Weight of the centre-offset loss."),
+        decoded_grasps: int = typer.Option(0, "--decoded-grasps", min=0, help="Also train the grasp classifier on "
+                                           "the network's own decoded grasps from this many positive proposals per "
+                                           "view (0: the original's training)."),
         angle_weight: float = typer.Option(0.01, "--angle-weight", min=0.0, help="Weight of the cos-theta loss "
                                            "(the original's 0.01 learns the pitch only over long runs)."),
     ) -> None:
@@ -140,7 +143,8 @@ def register(app: typer.Typer) -> None:
             torch.set_num_threads(threads)
         config = TrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay, proposals_per_view=proposals,
                              grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every,
-                             offset_weight=offset_weight, angle_weight=angle_weight)
+                             offset_weight=offset_weight, angle_weight=angle_weight,
+                             decoded_grasps_per_view=decoded_grasps)
         model_config = None if resume or (init is not None and model == "default") else _model_config(model)
         row = train(data, out, config, model_config, resume=resume, device=device, progress=True, init=init)
         keys = ("epoch", "train_total", "val_total", "val_antipodal_accuracy", "val_grasp_accuracy")

@@ -13,7 +13,9 @@ One training step sees one view.  :func:`sample_step_targets` draws, from the vi
   and half failures when both exist.
 
 :func:`gpnet_loss` = BCE(antipodal) + BCE(grasp) + ``offset_weight``·L2(offset, positives)
-+ ``angle_weight`` (0.01)·min over the ≤ 9 successful GT cos θ of (cos − ĉos)².
++ ``angle_weight`` (0.01)·min over the ≤ 9 successful GT cos θ of (cos − ĉos)²
+(+ ``decoded_weight``·BCE on the network's own decoded grasps, :func:`decoded_grasp_labels`,
+when training asks for them; not in the original).
 """
 
 from __future__ import annotations
@@ -140,9 +142,38 @@ def closest_cos_error(cos_pred: torch.Tensor, cos_targets: torch.Tensor, mask: t
     return torch.where(mask, err, torch.full_like(err, float("inf"))).amin(1)
 
 
+def decoded_grasp_labels(st: StepTargets, offsets: torch.Tensor, cos: torch.Tensor, anchor_radius: float,
+                         centre_tolerance: float, cos_tolerance: float) -> torch.Tensor:
+    """``(D,)`` float 0/1 labels of the grasps decoded from the first ``D`` proposals
+    (antipodal positives: :func:`sample_step_targets` puts them first).
+
+    A decoded grasp (contact ``p``, centre ``a − r·offset``, cos θ) is labelled a success
+    when its centre is within ``centre_tolerance`` (m) of its proposal's target centre and
+    its cos θ within ``cos_tolerance`` of one of that target's successful cos θ; every
+    other decoded grasp is a failure.  This teaches the grasp classifier to reject the
+    network's own bad decodes, which the annotated grasps alone never show it.
+    """
+    d = offsets.shape[0]
+    a = st.prop_anchor[:d]
+    target = a - anchor_radius * st.prop_offset[:d]
+    centre = a - anchor_radius * offsets.detach()
+    near = (centre - target).norm(dim=-1) < centre_tolerance
+    err = closest_cos_error(cos.detach(), st.prop_cos[:d], st.prop_cos_mask[:d])   # inf when no success
+    return (near & (err < cos_tolerance ** 2) & (st.prop_label[:d] > 0.5)).float()
+
+
 def gpnet_loss(antipodal_logits, offsets, cos, grasp_logits, st: StepTargets, offset_weight: float = 1.0,
-               angle_weight: float = 0.01) -> dict[str, torch.Tensor]:
-    """The loss terms and their weighted ``total`` (every term a scalar tensor)."""
+               angle_weight: float = 0.01, decoded_labels: torch.Tensor | None = None,
+               decoded_weight: float = 1.0) -> dict[str, torch.Tensor]:
+    """The loss terms and their weighted ``total`` (every term a scalar tensor).
+
+    With ``decoded_labels (D,)``, the last ``D`` grasp logits are the decoded grasps'
+    (:meth:`gpnet.model.network.GPNet.forward` with ``decoded=D``) and add the
+    ``decoded`` term (BCE, weight ``decoded_weight``); otherwise that term is 0.
+    """
+    n_decoded = 0 if decoded_labels is None else int(decoded_labels.shape[0])
+    if n_decoded:
+        grasp_logits, decoded_logits = grasp_logits[:-n_decoded], grasp_logits[-n_decoded:]
     anti = F.binary_cross_entropy_with_logits(antipodal_logits, st.prop_label)
     pos = st.prop_label > 0.5
     zero = offsets.sum() * 0.0 + cos.sum() * 0.0  # keeps the regression head in the graph
@@ -158,5 +189,9 @@ def gpnet_loss(antipodal_logits, offsets, cos, grasp_logits, st: StepTargets, of
     w = st.grasp_weight
     grasp = (F.binary_cross_entropy_with_logits(grasp_logits, st.grasp_label, reduction="none") * w).sum() \
         / w.sum().clamp(min=1.0)
-    total = anti + grasp + offset_weight * offset + angle_weight * angle
-    return {"total": total, "antipodal": anti, "grasp": grasp, "offset": offset, "angle": angle}
+    if n_decoded:
+        decoded = F.binary_cross_entropy_with_logits(decoded_logits, decoded_labels)
+    else:
+        decoded = grasp_logits.sum() * 0.0
+    total = anti + grasp + offset_weight * offset + angle_weight * angle + decoded_weight * decoded
+    return {"total": total, "antipodal": anti, "grasp": grasp, "offset": offset, "angle": angle, "decoded": decoded}

@@ -221,18 +221,27 @@ class GPNet(nn.Module):
         self.register_buffer("scale", torch.tensor(config.scale, dtype=torch.float32), persistent=False)
         self.register_buffer("grid", grid_anchors(config.grid_cells, config.grid_size), persistent=False)
 
-    def forward(self, points, prop_point, prop_anchor, grasp_point, grasp_centre, grasp_cos):
+    def forward(self, points, prop_point, prop_anchor, grasp_point, grasp_centre, grasp_cos, decoded: int = 0):
         """The training pass (one view; a real ``forward`` so that DDP can synchronise it).
 
         Args:
             points: ``(P, 3)`` prepared cloud (m); prop_point ``(Q,)``, prop_anchor ``(Q, 3)``;
-            grasp_point ``(R,)``, grasp_centre ``(R, 3)`` (m), grasp_cos ``(R,)``.
+            grasp_point ``(R,)``, grasp_centre ``(R, 3)`` (m), grasp_cos ``(R,)``;
+            decoded: also score, with the grasp head, the grasps decoded from the first
+                ``decoded`` proposals (centre and cos θ from heads 1–2, detached), as the
+                pipeline does at inference (see :class:`gpnet.model.train.TrainConfig`).
         Returns:
-            antipodal logits ``(Q,)``, offsets ``(Q, 3)``, cos ``(Q,)``, grasp logits ``(R,)``.
+            antipodal logits ``(Q,)``, offsets ``(Q, 3)``, cos ``(Q,)``, grasp logits
+            ``(R + decoded,)`` (the GT grasps', then the decoded ones').
         """
         features = self.point_features(points)
         candidates = self.candidates(points)
         anti, offsets, cos = self.score_proposals(points, features, prop_point, prop_anchor, candidates=candidates)
+        if decoded > 0:
+            centres = self.decode_centres(prop_anchor[:decoded], offsets[:decoded].detach())
+            grasp_point = torch.cat([grasp_point, prop_point[:decoded]])
+            grasp_centre = torch.cat([grasp_centre, centres])
+            grasp_cos = torch.cat([grasp_cos, cos[:decoded].detach()])
         grasp = self.score_grasps(points, features, grasp_point, grasp_centre, grasp_cos, candidates=candidates)
         return anti, offsets, cos, grasp
 

@@ -46,23 +46,31 @@ from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.io import atomic_write_text, file_sha256, write_json
 from gpnet.model.batch import as_view, object_ids_of, open_source
 from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
-from gpnet.model.losses import closest_cos_error, gpnet_loss, sample_step_targets
+from gpnet.model.losses import closest_cos_error, decoded_grasp_labels, gpnet_loss, sample_step_targets
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
 
 METRIC_COLUMNS = (
     "epoch", "steps", "seconds", "skipped_views",
-    "train_total", "train_antipodal", "train_grasp", "train_offset", "train_angle",
-    "val_views", "val_total", "val_antipodal", "val_grasp", "val_offset", "val_angle",
+    "train_total", "train_antipodal", "train_grasp", "train_offset", "train_angle", "train_decoded",
+    "val_views", "val_total", "val_antipodal", "val_grasp", "val_offset", "val_angle", "val_decoded",
     "val_antipodal_accuracy", "val_antipodal_precision", "val_antipodal_recall",
     "val_grasp_accuracy", "val_grasp_precision", "val_grasp_recall",
     "val_centre_error_m", "val_cos_error",
 )
-_LOSS_TERMS = ("total", "antipodal", "grasp", "offset", "angle")
+_LOSS_TERMS = ("total", "antipodal", "grasp", "offset", "angle", "decoded")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig(StageConfig):
-    """Optimisation and sampling settings (the model's are in :class:`GPNetConfig`)."""
+    """Optimisation and sampling settings (the model's are in :class:`GPNetConfig`).
+
+    ``decoded_grasps_per_view`` > 0 (not in the original) also trains the grasp classifier
+    on the grasps the network itself decodes from that many antipodal-positive proposals
+    per step, labelled by :func:`gpnet.model.losses.decoded_grasp_labels` (centre within
+    ``decoded_centre_tolerance`` m and cos θ within ``decoded_cos_tolerance`` of a
+    successful annotation), with weight ``decoded_weight``: at inference the classifier
+    ranks decoded grasps, which the annotated grasps alone never show it.
+    """
 
     epochs: int = 400
     lr: float = 1e-4
@@ -75,6 +83,10 @@ class TrainConfig(StageConfig):
     unlabelled_negative_fraction: float = 0.25
     offset_weight: float = 1.0
     angle_weight: float = 0.01
+    decoded_grasps_per_view: int = 0       # 0: the original (grasp head sees annotated grasps only)
+    decoded_weight: float = 1.0
+    decoded_centre_tolerance: float = 0.01
+    decoded_cos_tolerance: float = 0.2
     val_fraction: float = 0.2
     max_val_views: int = 200
     checkpoint_every: int = 10
@@ -87,7 +99,11 @@ class TrainConfig(StageConfig):
         require(isinstance(self.seed, int) and self.seed >= 0, owner, "seed must be an int >= 0")
         require_positive(owner, lr=self.lr)
         require_non_negative(owner, weight_decay=self.weight_decay, offset_weight=self.offset_weight,
-                             angle_weight=self.angle_weight)
+                             angle_weight=self.angle_weight, decoded_weight=self.decoded_weight)
+        require(isinstance(self.decoded_grasps_per_view, int) and not isinstance(self.decoded_grasps_per_view, bool)
+                and self.decoded_grasps_per_view >= 0, owner, "decoded_grasps_per_view must be an int >= 0")
+        require_positive(owner, decoded_centre_tolerance=self.decoded_centre_tolerance,
+                         decoded_cos_tolerance=self.decoded_cos_tolerance)
         for name in ("positive_fraction", "grasp_positive_fraction", "unlabelled_negative_fraction", "val_fraction"):
             v = getattr(self, name)
             require(0.0 <= v <= 1.0 if name != "val_fraction" else 0.0 <= v < 1.0, owner, f"{name} out of range: {v}")
@@ -170,6 +186,22 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
     return x, st
 
 
+def _step_loss(module, model: GPNet, x, st, config: TrainConfig) -> tuple[dict, tuple]:
+    """One view's forward pass (through ``module``: the model or its DDP wrapper) and loss
+    terms; returns the terms and the network outputs (grasp logits of the GT grasps only)."""
+    n_pos = int((st.prop_label > 0.5).sum())
+    d = min(config.decoded_grasps_per_view, n_pos)
+    anti, offsets, cos, grasp = module(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
+                                       st.grasp_cos, decoded=d)
+    labels = None
+    if d:
+        labels = decoded_grasp_labels(st, offsets[:d], cos[:d], model.config.anchor_radius,
+                                      config.decoded_centre_tolerance, config.decoded_cos_tolerance)
+    terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight, labels,
+                       config.decoded_weight)
+    return terms, (anti, offsets, cos, grasp[:grasp.shape[0] - d])
+
+
 def _confusion(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None) -> np.ndarray:
     pred = logits > 0
     true = labels > 0.5
@@ -190,7 +222,7 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
     """Sums over views: ``[n, loss terms (5), antipodal confusion (tp, fp, tn, fn),
     grasp confusion (4), centre error sum, cos error sum, n positives, n with cos]`` (see
     :func:`validation_metrics`); views with too few points are skipped."""
-    out = np.zeros(1 + 5 + 4 + 4 + 4)
+    out = np.zeros(1 + len(_LOSS_TERMS) + 4 + 4 + 4)
     was_training = model.training
     model.eval()
     with torch.no_grad():
@@ -200,9 +232,7 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
                 x, st = _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=int(i))
             except InputError:
                 continue
-            anti, offsets, cos, grasp = model(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
-                                              st.grasp_cos)
-            terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight)
+            terms, (anti, offsets, cos, grasp) = _step_loss(model, model, x, st, config)
             pos = st.prop_label > 0.5
             centre_err = (model.config.anchor_radius * (offsets[pos] - st.prop_offset[pos])).norm(dim=-1)
             has = pos & st.prop_cos_mask.any(1)
@@ -220,14 +250,16 @@ def validation_metrics(sums: np.ndarray) -> dict[str, float]:
     m: dict[str, float] = {"val_views": int(n)}
     if n == 0:
         return m
-    for k, v in zip(_LOSS_TERMS, sums[1:6]):
+    t = 1 + len(_LOSS_TERMS)
+    for k, v in zip(_LOSS_TERMS, sums[1:t]):
         m[f"val_{k}"] = float(v / n)
-    for name, c in (("antipodal", sums[6:10]), ("grasp", sums[10:14])):
+    for name, c in (("antipodal", sums[t:t + 4]), ("grasp", sums[t + 4:t + 8])):
         acc, prec, rec = _rates(c)
         m[f"val_{name}_accuracy"], m[f"val_{name}_precision"], m[f"val_{name}_recall"] = \
             float(acc), float(prec), float(rec)
-    m["val_centre_error_m"] = float(sums[14] / sums[16]) if sums[16] else float("nan")
-    m["val_cos_error"] = float(sums[15] / sums[17]) if sums[17] else float("nan")
+    e = sums[t + 8:t + 12]
+    m["val_centre_error_m"] = float(e[0] / e[2]) if e[2] else float("nan")
+    m["val_cos_error"] = float(e[1] / e[3]) if e[3] else float("nan")
     return m
 
 
@@ -379,9 +411,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
                         sums[-1] += 1
                 if x is None:
                     raise InputError("no training view has enough points for the network")
-                anti, offsets, cos, grasp = ddp(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
-                                                st.grasp_cos)
-                terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight)
+                terms, _ = _step_loss(ddp, model, x, st, config)
                 optimizer.zero_grad(set_to_none=True)
                 terms["total"].backward()
                 optimizer.step()
