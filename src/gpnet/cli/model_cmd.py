@@ -180,6 +180,8 @@ def register(app: typer.Typer) -> None:
                                        "or the observed cloud."),
         approach: float = typer.Option(0.05, "--approach", min=0.0, help="Approach length (m) the collision check "
                                        "sweeps along -Z."),
+        score_threshold: float = typer.Option(0.5, "--score-threshold", min=0.0, max=1.0, help="Keep grasps whose "
+                                              "grasp-classifier score is at least this."),
         friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
                                             "closing axis is farther than this (degrees) from the contact's inward "
                                             "normal (0: off)."),
@@ -209,7 +211,7 @@ def register(app: typer.Typer) -> None:
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
-                               friction_cone_deg=friction_cone)
+                               friction_cone_deg=friction_cone, score_threshold=score_threshold)
         if cloud is not None:
             grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
             name = cloud.stem
