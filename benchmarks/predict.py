@@ -55,8 +55,9 @@ def main() -> None:
     model = GPNet(config).to(args.device).eval()
     view = synthetic_view(2, num_points=args.points, shape="box")
     x = prepare_cloud(view["points"], config)
-    everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False, collision_check=False,
-                               max_proposals=args.proposals)
+    # every proposal is scored: no threshold, no friction-cone, collision or NMS filter
+    everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False,
+                               collision_check=False, friction_cone_deg=0.0, max_proposals=args.proposals)
     if args.device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
     runs = []

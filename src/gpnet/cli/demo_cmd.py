@@ -156,7 +156,7 @@ def demo(
     seed_protocol: bool = typer.Option(False, "--seed-protocol/--no-seed-protocol",
                                        help="Also simulate them under the seed's protocol (slower)."),
     max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N predictions (0: all)."),
-    score_threshold: float = typer.Option(0.5, "--score-threshold", help="Keep predictions whose grasp-classifier "
+    score_threshold: float = typer.Option(0.2, "--score-threshold", help="Keep predictions whose grasp-classifier "
                                           "score is at least this (method default 0.5)."),
     png: bool = typer.Option(True, "--png/--no-png", help="Draw OUT/<id>.png."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),

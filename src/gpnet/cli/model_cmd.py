@@ -180,7 +180,7 @@ def register(app: typer.Typer) -> None:
                                        "or the observed cloud."),
         approach: float = typer.Option(0.05, "--approach", min=0.0, help="Approach length (m) the collision check "
                                        "sweeps along -Z."),
-        score_threshold: float = typer.Option(0.5, "--score-threshold", min=0.0, max=1.0, help="Keep grasps whose "
+        score_threshold: float = typer.Option(0.2, "--score-threshold", min=0.0, max=1.0, help="Keep grasps whose "
                                               "grasp-classifier score is at least this."),
         friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
                                             "closing axis is farther than this (degrees) from the contact's inward "

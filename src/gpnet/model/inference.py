@@ -19,7 +19,10 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), score with the grasp classifier,
-   keep score >= 0.5, sort by score.
+   keep score >= ``score_threshold``, sort by score.  The original keeps >= 0.5; the
+   shipped checkpoint's classifier also learnt from the network's own decoded grasps,
+   most of which fail (``gpnet train --decoded-grasps``), so its scores sit lower, closer
+   to success probabilities, and the default is 0.2.
 4. ``collision`` (optional, on by default): drop grasps whose open gripper (the
    ``gripper``'s pads at full opening and its palm), swept over the last
    ``approach_distance`` (0.05 m) of a straight approach along −Z, would go below the
@@ -56,7 +59,7 @@ class PredictConfig(StageConfig):
     """Inference thresholds (method §3 defaults); lengths in metres, angle in degrees."""
 
     antipodal_threshold: float = 0.5
-    score_threshold: float = 0.5
+    score_threshold: float = 0.2  # the original's 0.5 assumes a classifier trained on annotated grasps only
     max_width: float = 0.085
     max_proposals: int = 10000
     nms: bool = True
