@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -100,13 +101,18 @@ def test_resume_after_sigkill_at_random_points_equals_an_uninterrupted_run(meshe
                "--config", str(config_file)]
     rng = np.random.default_rng(0)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    kills = 0
-    for delay in rng.uniform(1.0, 12.0, size=3):
+    kills, attempts, high = 0, 0, 12.0
+    while kills < 3 and attempts < 12:
+        attempts += 1
         proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        time.sleep(delay)
+        time.sleep(rng.uniform(1.0, high))
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             kills += 1
+        elif kills == 0:
+            # a fast machine finished before the kill point: start over and kill earlier
+            shutil.rmtree(out, ignore_errors=True)
+            high = max(1.5, high / 2)
         proc.wait()
     final = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert final.returncode == 0, final.stderr

@@ -173,8 +173,11 @@ def test_shipped_checkpoint_loads_and_predicts_by_default(observed):
 
     assert checkpoint.DEFAULT_CHECKPOINT.is_file(), "the shipped checkpoint is missing from the package"
     assert checkpoint.DEFAULT_CHECKPOINT.stat().st_size < 30 * 2**20
+    from gpnet.model.inference import PredictConfig
+
     grasps = gpnet.predict(observed.points)
-    assert np.all(np.diff(grasps.scores) <= 0) and np.all(grasps.scores >= 0.5)
+    assert len(grasps) >= 1
+    assert np.all(np.diff(grasps.scores) <= 0) and np.all(grasps.scores >= PredictConfig().score_threshold)
     assert np.all(grasps.widths < 0.085)
 
 def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prepared, observed, capsys):
