@@ -115,9 +115,10 @@ def test_evaluate_sim_then_view_by_outcome(workspace, capsys, monkeypatch):
                  "--objects", str(objects), "--png", str(png)])
     assert code == 0, capsys.readouterr().err
     assert png.stat().st_size > 5000
-    from gpnet.cli.evaluate_cmd import _outcome_names
+    from gpnet.evaluate.inputs import read_outcome_names
 
-    assert _outcome_names(out / "simulated.h5")[1] == "collide_ground"   # the legend's names travel with the file
+    assert read_outcome_names(out / "simulated.h5")[1] == "collide_ground"   # the legend's names travel with the file
+    assert read_outcome_names(root / "pred.txt") == {}
     # score colouring of a file without outcomes works; outcome colouring says what is missing
     assert main(["view", "--grasps", str(root / "pred.txt"), "--mesh", str(objects / "a.obj"), "--png", str(png)]) == 0
     assert main(["view", "--grasps", str(root / "pred.txt"), "--colour-by", "outcome", "--png", str(png)]) == 1

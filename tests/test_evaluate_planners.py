@@ -23,6 +23,8 @@ from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
 from gpnet.grasp import Grasps
 from gpnet.gripper import load_gripper
 
+from evaluation_fakes import DictGroundTruth
+
 
 def sphere_points(rng, n=2000, radius=0.05, centre=(0.0, 0.0, 0.1)):
     d = rng.normal(size=(n, 3))
@@ -194,17 +196,6 @@ class AllSucceed:
 
     def simulate(self, object_id, grasps):
         return np.zeros(len(grasps), int)
-
-
-class DictGroundTruth:
-    def __init__(self, sets):
-        self.sets = sets
-
-    def object_ids(self):
-        return list(self.sets)
-
-    def grasps(self, object_id):
-        return self.sets[object_id]
 
 
 def test_benchmark_runs_every_planner_on_the_same_views():

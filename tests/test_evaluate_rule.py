@@ -21,6 +21,8 @@ from gpnet.evaluate.rule import (
 )
 from gpnet.grasp import Grasps, rotation_distance, write_grasp_sets, write_gpnet_text
 
+from evaluation_fakes import DictGroundTruth
+
 KS = (10, 30, 50, 100)
 RZ_PI = np.diag([-1.0, -1.0, 1.0])
 
@@ -136,17 +138,6 @@ def test_ranking_by_score_then_file_order():
     assert rank_predictions(g).centres[:, 0].tolist() == [6.0, 0.0, 3.0]
     unscored = grasps(np.arange(9.0).reshape(3, 3), r)
     assert rank_predictions(unscored).centres[:, 0].tolist() == [0.0, 3.0, 6.0]
-
-
-class DictGroundTruth:
-    def __init__(self, sets):
-        self.sets = sets
-
-    def object_ids(self):
-        return list(self.sets)
-
-    def grasps(self, object_id):
-        return self.sets[object_id]
 
 
 def test_objects_without_predictions_count_as_zero_and_are_listed(hand_case):

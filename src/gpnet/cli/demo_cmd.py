@@ -82,15 +82,11 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
         row["gpnet_sim_s"] = time.perf_counter() - start
         row["gpnet_success"] = _success_percent(outcome)
         if seed_protocol:
-            from gpnet.gripper import load_gripper
-            from gpnet.sim import Outcome, simulate_seed
+            from gpnet.evaluate.simulation import SeedProtocolSimulator
+            from gpnet.sim import Outcome
 
             start = time.perf_counter()
-            from gpnet.evaluate.simulation import without_contacts
-
-            # a planner's grasp is judged by the lift, not by the annotation-time contact check
-            seed_outcome = np.asarray(simulate_seed(prepared, pose, without_contacts(simulated), load_gripper(),
-                                                    seed=seed).outcome)
+            seed_outcome = SeedProtocolSimulator(lambda _id: (prepared, pose), seed=seed).simulate(object_id, simulated)
             row["seed_sim_s"] = time.perf_counter() - start
             row["seed_success"] = _success_percent(seed_outcome, int(Outcome.SUCCESS))
     return {"row": row, "grasps": grasps, "simulated": simulated, "outcome": outcome, "points": observed.points,
@@ -167,6 +163,8 @@ def demo(
     import numpy as np
 
     from gpnet.errors import InputError
+    from gpnet.evaluate.inputs import outcome_names_attrs
+    from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
     from gpnet.grasp import write_grasp_sets
     from gpnet.io import write_json
     from gpnet.model.inference import PredictConfig, load_model
@@ -201,19 +199,14 @@ def demo(
     write_grasp_sets(out / "grasps.h5", grasps)
     simulated = {r["row"]["object_id"]: r["simulated"] for r in results if len(r["simulated"])}
     if simulated:
-        import json
-
-        from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
-
         write_grasp_sets(out / "simulated.h5", simulated,
                          {oid: {"outcome": np.asarray(r["outcome"], np.int64)}
                           for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]},
-                         attrs={"outcome_names": json.dumps({str(k): v for k, v in GPNET_STATUS_NAMES.items()})})
+                         attrs=outcome_names_attrs(GPNET_STATUS_NAMES))
     for r in results:
         oid = r["row"]["object_id"]
         np.save(out / f"{oid}_cloud.npy", r["points"])
         if png:
-            from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
             from gpnet.viz.markers import outcome_colours, outcome_legend, score_colours
             from gpnet.viz.render_png import render_grasps_png
 

@@ -122,19 +122,6 @@ def evaluate(
         typer.echo(f"report: {report}")
 
 
-def _outcome_names(path: Path) -> dict[int, str]:
-    """``{code: name}`` recorded in a grasp file's ``outcome_names`` attribute (``{}`` if none)."""
-    import json
-
-    from gpnet.grasp import read_grasp_set_attrs
-
-    raw = read_grasp_set_attrs(path).get("outcome_names")
-    try:
-        return {int(k): str(v) for k, v in json.loads(raw).items()} if raw else {}
-    except (ValueError, AttributeError):
-        return {}
-
-
 def _write_simulated(path: Path, predictions, sim_result) -> None:
     """The simulated grasps with their ``outcome`` and ``score`` qualities (for ``gpnet view``)."""
     from gpnet.evaluate.rule import rank_predictions
@@ -147,10 +134,9 @@ def _write_simulated(path: Path, predictions, sim_result) -> None:
             sets[item.object_id] = ranked
             qualities[item.object_id] = {"outcome": item.statuses.astype("int64")}
     if sets:
-        import json
+        from gpnet.evaluate.inputs import outcome_names_attrs
 
-        names = {str(k): v for k, v in sorted(sim_result.status_names.items())}
-        write_grasp_sets(path, sets, qualities, attrs={"outcome_names": json.dumps(names)})
+        write_grasp_sets(path, sets, qualities, attrs=outcome_names_attrs(sim_result.status_names))
 
 
 def _print_benchmark(result) -> None:
@@ -258,7 +244,7 @@ def view(
     import numpy as np
 
     from gpnet.errors import InputError
-    from gpnet.evaluate.inputs import load_predictions, read_quality
+    from gpnet.evaluate.inputs import load_predictions, read_outcome_names, read_quality
     from gpnet.io.clouds import read_cloud
     from gpnet.evaluate.rule import rank_predictions
     from gpnet.evaluate.simulation import find_mesh
@@ -282,7 +268,7 @@ def view(
         # file order: a simulated file is stored ranked, and the outcomes follow it
         shown = grasps[:max_grasps]
         colours = outcome_colours(np.asarray(outcome))[:max_grasps]
-        legend = outcome_legend(np.asarray(outcome)[:max_grasps], _outcome_names(grasps_file))
+        legend = outcome_legend(np.asarray(outcome)[:max_grasps], read_outcome_names(grasps_file))
     else:
         shown = rank_predictions(grasps)[:max_grasps]
         colours = score_colours(shown.scores)

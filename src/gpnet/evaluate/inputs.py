@@ -12,7 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from gpnet.errors import FileFormatError, InputError
-from gpnet.grasp import Grasps, read_grasp_sets
+from gpnet.grasp import Grasps, read_grasp_set_attrs, read_grasp_sets
+
+#: File attribute holding the ``{code: name}`` of a grasp file's ``outcome`` quality.
+OUTCOME_NAMES_ATTR = "outcome_names"
 
 
 def load_predictions(path: str | os.PathLike) -> dict[str, Grasps]:
@@ -52,6 +55,25 @@ def read_quality(path: str | os.PathLike, name: str) -> dict[str, np.ndarray]:
     except OSError as exc:
         raise FileFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
     return out
+
+
+def outcome_names_attrs(names: dict[int, str]) -> dict[str, str]:
+    """The file attributes (for :func:`gpnet.grasp.write_grasp_sets`) recording the names of
+    the ``outcome`` codes, so that a viewer can label them without knowing the simulator."""
+    import json
+
+    return {OUTCOME_NAMES_ATTR: json.dumps({str(int(k)): str(v) for k, v in sorted(names.items())})}
+
+
+def read_outcome_names(path: str | os.PathLike) -> dict[int, str]:
+    """``{code: name}`` of a grasp file's ``outcome`` quality (``{}`` when it records none)."""
+    import json
+
+    raw = read_grasp_set_attrs(path).get(OUTCOME_NAMES_ATTR)
+    try:
+        return {int(k): str(v) for k, v in json.loads(raw).items()} if raw else {}
+    except (ValueError, AttributeError):
+        return {}
 
 
 #: Key pattern of an observations file: ``<object_id>/view<k>/points`` (and ``/camera``).

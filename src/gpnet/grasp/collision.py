@@ -18,6 +18,8 @@ All lengths in metres; grasps in the world frame (MIDPOINT centres, :class:`Gras
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from gpnet.grasp.container import Grasps
@@ -81,11 +83,11 @@ def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, tree=None, ope
     hit = np.zeros(len(grasps), dtype=bool)
     for b in range(len(centres)):
         near = tree.query_ball_point(world[:, b], r=float(np.linalg.norm(half[b])), return_sorted=False)
-        counts = np.fromiter((len(v) for v in near), dtype=np.int64, count=len(near))
+        counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
         if not counts.sum():
             continue
         grasp_of = np.repeat(np.arange(len(grasps)), counts)                     # (K,)
-        index = np.fromiter((i for v in near for i in v), dtype=np.int64, count=int(counts.sum()))
+        index = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
         local = np.einsum("kji,kj->ki", grasps.rotations[grasp_of], points[index] - world[grasp_of, b])
         inside = np.all(np.abs(local) <= half[b], axis=1)
         hit[grasp_of[inside]] = True

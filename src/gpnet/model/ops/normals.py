@@ -3,8 +3,7 @@
 The normal of a point is the eigenvector of the smallest eigenvalue of the covariance of
 its ``k`` nearest neighbours (itself included).  A PCA normal has no sign; this op orients
 it away from the cloud's centroid (``n · (p − centroid) >= 0``), the right guess for the
-convex parts of an object seen from outside (callers that need sign-free quantities use
-``n nᵀ`` or ``|n · u|``).
+convex parts of an object seen from outside.
 
 Shapes: points ``(N, 3)`` or ``(B, N, 3)`` (any length unit) → unit normals of the same
 shape, same dtype; with ``query_index (M,)`` (unbatched clouds only) the normals of those
