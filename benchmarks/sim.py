@@ -27,16 +27,18 @@ a speed-up can be checked not to change what the protocol measures.
 Where a GPNet-protocol trial's time goes (``--phases``, :func:`bench_gpnet_phases`): the
 reference grasps are run once more with every physics step timed and attributed to its
 phase (the one-step collision test; closing sub-phases before the pads touch the object;
-closing with contact; the lift).  On the 2-core CPU box (every 8th reference grasp, 300
-trials, 13.0 trials/s per core): 78 % of the CPU time is ``stepSimulation``; per trial, 49
-free-closing steps at ~6,600 steps/s, 52 contact-closing steps at ~2,300 steps/s and 64 lift
-steps at ~2,100 steps/s.  ``perf`` puts ~45 % of all samples in Bullet's multibody constraint
-solver (the friction-cone rows that spinning and rolling friction add to every contact,
-the contact rows, and the multibody acceleration deltas) at the original's 50 iterations;
-the solver does not converge early (a residual threshold of 1e-5 to 1e-3 saves < 10 % and
-flips 1–2 % of outcomes).  The ≥ 100 trials/s/core target therefore needs ~6x fewer
-contact steps or ~6x cheaper ones, and neither exists without changing the physics the
-statuses come from (see ``gpnet.sim.gpnet_protocol``).
+closing with contact; the lift).  On the 2-core CPU box, unloaded (every 8th reference
+grasp, 300 trials, 33.4 trials/s per core): 86 % of the CPU time is ``stepSimulation``;
+per trial, 49 free-closing steps at ~15,400 steps/s, 52 contact-closing steps at ~5,600
+steps/s and 64 lift steps at ~4,900 steps/s.  ``perf`` puts ~53 % of all samples in
+Bullet's multibody constraint solver (the friction-cone rows that spinning and rolling
+friction add to every contact, the contact rows, and the multibody acceleration deltas)
+at the original's 50 iterations and ~12 % in collision detection; the solver does not
+converge early (a residual threshold of 1e-5 to 1e-3 saves < 10 % and flips 1–2 % of
+outcomes).  Even a constraint solver that took no time would leave ≤ ~72 trials/s per
+core, so the ≥ 100 trials/s/core target needs fewer or cheaper contact steps, and
+neither exists without changing the physics the statuses come from (see
+``gpnet.sim.gpnet_protocol``).
 
 Each protocol has its own ``bench_<protocol>`` function returning a dict of figures.
 """
@@ -113,6 +115,15 @@ def confusion_table(reference: np.ndarray, ours: np.ndarray) -> str:
     return "\n".join(lines)
 
 
+def _warm_up(shared: Path, object_id: str) -> None:
+    """Import what a trial needs and build one world, so the first timed mode does not pay
+    the one-off imports (~0.5 s, which used to land on the first object's trials)."""
+    from gpnet.sim import GpnetProtocolConfig, GpnetWorld
+
+    with GpnetWorld(shared / "objects" / "gpnet-train" / f"{object_id}.obj", GpnetProtocolConfig()):
+        pass
+
+
 def bench_gpnet(shared: Path, stride: int = 4, modes=("reuse", "fresh")) -> dict:
     """Trials/s per core of the GPNet protocol on the reference set, and its agreement."""
     from gpnet.sim import GpnetProtocolConfig
@@ -120,6 +131,7 @@ def bench_gpnet(shared: Path, stride: int = 4, modes=("reuse", "fresh")) -> dict
     rows = load_reference(shared, stride)
     reference = np.array([int(r["status"]) for r in rows])
     figures: dict = {"trials": len(rows)}
+    _warm_up(shared, rows[0]["object_id"])
     for mode in modes:
         config = GpnetProtocolConfig(reuse_world=(mode == "reuse"))
         ours, per_trial, seconds, wall = run_reference_rows(shared, rows, config)
@@ -340,6 +352,7 @@ def bench_gpnet_phases(shared: Path, stride: int = 8) -> dict:
     reference = np.array([int(r["status"]) for r in rows])
     ours = np.zeros(len(rows), np.int8)
     config = GpnetProtocolConfig()
+    _warm_up(shared, rows[0]["object_id"])
     cpu0 = time.process_time()
     for object_id, idx in _grouped(rows).items():
         values = np.array([[float(rows[i][k]) for k in ("x", "y", "z", "qw", "qx", "qy", "qz")] for i in idx])

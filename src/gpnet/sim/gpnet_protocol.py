@@ -60,12 +60,24 @@ history:
   pairs): reused and fresh worlds agree bit for bit, but the sorted order is not the
   original's: 3 % of the reference statuses change (97.4 % same success/failure).
 
-The physics step itself (object–plane contacts of up to ~70 convex pieces, 50 solver
-iterations) is ~90 % of a trial's time and cannot be shortened without changing
-outcomes, so reuse gains ~1.1-1.2x over the original's procedure on the reference mix
-(much more on collision-heavy sets, whose trials end after one step); several trials
-side by side in one world do not help (each keeps its own contacts and solver rows).
-See ``benchmarks/sim.py``.
+Where the time goes (and why ≥ 100 trials/s per core is out of reach)
+-------------------------------------------------------------------
+On the 2-core CPU box a trial on the reference mix costs ~30 ms of CPU, 86 % of it inside
+``stepSimulation``.  A trial that closes takes ~165 steps (49 closing in free space, 52
+closing in contact, 64 lifting), a count the protocol fixes: 1/240 s steps, 1 mm closing
+sub-phases that run until the pads settle, a lift at the z joint's velocity limit.
+``perf`` puts 53 % of all CPU samples in Bullet's multibody constraint solver at the
+original's 50 iterations and 12 % in collision detection.  The per-step loop calls
+pybullet through bound functions and compares the pads' poses in plain floats (statuses,
+steps and openings stay bit-identical on the 2,400 reference grasps; 32.0 → 33.2 trials/s
+per core).  Even with a constraint solver that took no time at all a trial would cost
+more than 14 ms (≤ ~72 trials/s per core), so the target needs fewer or cheaper steps, and
+each way to get them changes statuses: 30 solver iterations give 1.25x at 95 %
+agreement; a solver residual threshold saves < 10 % and flips 1–2 %.  World reuse gains
+~1.14x over the original's fresh-world procedure on the reference mix (a collision trial
+costs ~1.3 ms instead of ~6 ms); several trials side by side in one world would only
+share the step call's own overhead (1.5 µs in an empty world, < 1 % of a loaded step),
+because each trial keeps its own contacts and solver rows.  See ``benchmarks/sim.py``.
 
 Units: metres, seconds, kilograms; poses in the object/world frame (plane ``z = 0``).
 """
@@ -87,7 +99,7 @@ from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
 from gpnet.grasp import CentreConvention, Grasps
 from gpnet.sim.gpnet_object import GPNET_MASS_PER_VOLUME, GpnetObject, load_gpnet_object, write_gpnet_object_urdf
-from gpnet.sim.world import direct_client, import_pybullet
+from gpnet.sim.world import direct_client, import_pybullet, raw_call
 
 #: The original simulator's gripper body (URDF), shipped as package data.
 GPNET_GRIPPER_URDF = Path(__file__).resolve().parents[1] / "grippers" / "gpnet_original" / "gripper.urdf"
@@ -241,6 +253,11 @@ class GpnetTrialResults:
         return {s.label: int(np.sum(self.status == int(s))) for s in GpnetStatus}
 
 
+def _squared_change(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """Squared Euclidean distance of two equal-length float tuples."""
+    return sum((x - y) * (x - y) for x, y in zip(a, b))
+
+
 class _Timeout(Exception):
     """A closing sub-phase or the lift ran past ``max_phase_steps``."""
 
@@ -279,6 +296,13 @@ class GpnetWorld:
                 raise InputError(f"{self.object.mesh_path}: pybullet cannot load this mesh ({exc})") from None
             client.changeDynamics(self.body, -1, **self._friction())
             self._state = client.saveState()
+            # calls made every physics step, bound once (BulletClient wraps on every access)
+            self._step_simulation = raw_call(client, "stepSimulation")
+            self._inverse_kinematics = raw_call(client, "calculateInverseKinematics")
+            self._motor_array = raw_call(client, "setJointMotorControlArray")
+            self._link_states = raw_call(client, "getLinkStates")
+            self._link_state = raw_call(client, "getLinkState")
+            self._contact_points = raw_call(client, "getContactPoints")
         except BaseException:
             self.close()
             raise
@@ -336,16 +360,16 @@ class GpnetWorld:
         return gripper
 
     def _step(self) -> None:
-        self.client.stepSimulation()
+        self._step_simulation()
         self._steps += 1
 
     def _deepest(self, gripper: int, other: int) -> float:
-        points = self.client.getContactPoints(gripper, other)
+        points = self._contact_points(gripper, other)
         return min((p[8] for p in points), default=math.inf)
 
     def _trial(self, gripper: int, position, quaternion) -> tuple[int, int, float]:
         c = self.config
-        client = self.client
+        contact_points = self._contact_points
         self._step()
         if self._deepest(gripper, self.plane) < -c.collision_depth:
             return int(GpnetStatus.COLLIDE_GROUND), self._steps, math.nan
@@ -359,8 +383,8 @@ class GpnetWorld:
             joint = _FINGER_JOINT_OFFSET - width / 2
             self._close_to(gripper, position, quaternion, joint, first)
             first = False
-            left = client.getContactPoints(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[0])
-            right = client.getContactPoints(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[1])
+            left = contact_points(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[0])
+            right = contact_points(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[1])
             if left and right and any(p[8] < -c.reach_depth for p in left + right):
                 reached = width
                 break
@@ -368,33 +392,36 @@ class GpnetWorld:
             return int(GpnetStatus.UNTOUCHED), self._steps, math.nan
 
         self._lift(gripper, position, quaternion, _FINGER_JOINT_OFFSET - reached / 2)
-        left = client.getContactPoints(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[0])
-        right = client.getContactPoints(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[1])
+        left = contact_points(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[0])
+        right = contact_points(bodyA=gripper, bodyB=self.body, linkIndexA=_FINGER_LINKS[1])
         status = GpnetStatus.SUCCESS if (left and right) else GpnetStatus.FALLEN
         return int(status), self._steps, float(reached)
 
     def _drive(self, gripper: int, target_position, quaternion, finger_joint: float, first: bool) -> None:
         """Position targets: virtual joints from IK of the grasp frame, both fingers to ``finger_joint``."""
-        client = self.client
-        solution = client.calculateInverseKinematics(gripper, _GRASP_FRAME_LINK, target_position, quaternion)
+        solution = self._inverse_kinematics(gripper, _GRASP_FRAME_LINK, target_position, quaternion)
         targets = list(solution[:6]) + [finger_joint, finger_joint]
         if first:
             # setJointMotorControlArray cannot set velocity limits; the limit a motor gets
             # here persists through the later array commands.
             for joint, target, force, velocity in zip(_DRIVEN_JOINTS, targets, self._forces, self._max_velocities):
-                client.setJointMotorControl2(gripper, joint, self._pb.POSITION_CONTROL, targetPosition=target,
-                                             force=force, maxVelocity=velocity)
+                self.client.setJointMotorControl2(gripper, joint, self._pb.POSITION_CONTROL, targetPosition=target,
+                                                  force=force, maxVelocity=velocity)
         else:
-            client.setJointMotorControlArray(gripper, _DRIVEN_JOINTS, self._pb.POSITION_CONTROL,
-                                             targetPositions=targets, forces=self._forces)
+            self._motor_array(gripper, _DRIVEN_JOINTS, self._pb.POSITION_CONTROL,
+                              targetPositions=targets, forces=self._forces)
 
-    def _finger_poses(self, gripper: int) -> np.ndarray:
-        states = self.client.getLinkStates(gripper, _FINGER_LINKS)
-        return np.array([s[0] + s[1] for s in states])  # (2, 7): position, quaternion
+    def _finger_poses(self, gripper: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Both pads' link poses: two 7-tuples (position, quaternion x y z w)."""
+        left, right = self._link_states(gripper, _FINGER_LINKS)
+        return left[0] + left[1], right[0] + right[1]
 
     def _close_to(self, gripper: int, position, quaternion, finger_joint: float, first: bool) -> None:
         """Drive the fingers to ``finger_joint`` until both pads' poses settle."""
         c = self.config
+        # Squared tolerance on the squared 7-D pose change: plain floats, because this runs
+        # after every step and numpy's per-call overhead is a tenth of the step itself.
+        tolerance = c.settle_tolerance ** 2
         before = self._finger_poses(gripper)
         for count in range(1, c.max_phase_steps + 2):
             if count > c.max_phase_steps:
@@ -402,8 +429,8 @@ class GpnetWorld:
             self._drive(gripper, position, quaternion, finger_joint, first and count == 1)
             self._step()
             now = self._finger_poses(gripper)
-            change = before - now
-            if np.linalg.norm(change[0]) < c.settle_tolerance and np.linalg.norm(change[1]) < c.settle_tolerance:
+            if (_squared_change(before[0], now[0]) < tolerance
+                    and _squared_change(before[1], now[1]) < tolerance):
                 return
             before = now
 
@@ -417,7 +444,7 @@ class GpnetWorld:
             self._step()
             if count > c.max_phase_steps:  # the original counts the step, then gives up
                 raise _Timeout
-            height = self.client.getLinkState(gripper, _GRASP_FRAME_LINK)[0][2]
+            height = self._link_state(gripper, _GRASP_FRAME_LINK)[0][2]
             if abs(height - target[2]) < c.lift_tolerance:
                 return
 
