@@ -12,7 +12,7 @@ from gpnet.grasp import Grasps, pairwise_centre_distance, pairwise_rotation_dist
 from gpnet.model.inference import PredictConfig, nms, points_from_depth, predict, read_cloud
 from gpnet.model.synthetic import synthetic_view
 
-ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False)
+ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False, max_occluded=1.0)
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -91,6 +91,14 @@ def test_predict_from_depth_matches_points(ckpt):
     a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=ALL)
     b = predict(pts, checkpoint=ckpt, config=ALL)
     np.testing.assert_allclose(a.centres, b.centres)
+    # a depth image brings its camera: the occlusion check runs from the camera's position
+    occluding = ALL.replace(max_occluded=0.0)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=occluding)
+    b = predict(pts, checkpoint=ckpt, config=occluding, camera_position=pose[:3, 3])
+    unchecked = predict(pts, checkpoint=ckpt, config=occluding)
+    assert len(a) < len(unchecked) or not np.allclose(a.scores, unchecked.scores)
+    np.testing.assert_allclose(a.centres, b.centres)
+    np.testing.assert_allclose(a.scores, b.scores)
 
 
 def test_cloud_files(tmp_path, points, ckpt):
@@ -179,7 +187,8 @@ def test_cli_predict_from_rendered_object_and_depth(tmp_path, ckpt):
     # the tiny test network's grasps are not antipodal: the friction-cone check is off here
     assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "0", "--checkpoint", str(ckpt),
                  "--out", str(tmp_path / "a.txt"), "--no-nms", "--friction-cone", "0"]) == 0
-    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False, friction_cone_deg=0.0))
+    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False, friction_cone_deg=0.0),
+                     camera_position=camera.position)  # the CLI knows the folder's camera
     assert len(direct) > 0
     np.testing.assert_allclose(read_grasp_sets(tmp_path / "a.txt")["obj"].centres, direct.centres, atol=1e-9)
     np.save(tmp_path / "depth.npy", np.where(mask == 0, depth, 0).astype(np.float32))
@@ -224,3 +233,70 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(ckpt, points):
     assert inside_friction_cone(x, near, torch.tensor(checked.centres), 60.0 + 1.0).all()
     with pytest.raises(Exception, match="friction_cone_deg"):
         PredictConfig(friction_cone_deg=-1.0)
+
+
+def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
+    from gpnet.grasp.occlusion import occluded_fraction
+    from gpnet.gripper import load_gripper
+    from gpnet.model.inference import load_model
+    from gpnet.model.network import prepare_cloud
+
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          friction_cone_deg=0.0, max_occluded=1.0)
+    camera = np.asarray(points, np.float64).mean(0) + [0.4, 0.1, 0.3]
+    everything = predict(points, checkpoint=ckpt, config=loose, camera_position=camera)
+    assert len(predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2))) == len(everything), \
+        "without a camera position the check cannot run and removes nothing"
+    x = prepare_cloud(points, load_model(ckpt).config).double().numpy()   # the cloud predict saw
+    hidden = occluded_fraction(everything, load_gripper(), x, camera).max(axis=1)
+    assert hidden.min() < 0.2 < hidden.max()
+    timings = {}
+    checked = predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2), camera_position=camera,
+                      timings=timings)
+    assert timings["num_occlusion_fallback"] == 0   # the grasps the view could check, their scores untouched
+    np.testing.assert_allclose(checked.centres, everything.centres[hidden <= 0.2])
+    np.testing.assert_allclose(checked.scores, everything.scores[hidden <= 0.2])
+
+
+def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(ckpt, points, monkeypatch):
+    import gpnet.grasp.occlusion as occlusion
+
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          friction_cone_deg=0.0, max_occluded=1.0)
+    everything = predict(points, checkpoint=ckpt, config=loose)
+    hidden = np.random.default_rng(0).uniform(0.3, 1.0, len(everything))     # every grasp over the limit
+    monkeypatch.setattr(occlusion, "occluded_fraction", lambda grasps, *a, **k: np.stack([hidden] * 3, 1))
+    timings = {}
+    kept = predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2), camera_position=[0.5, 0.0, 0.3],
+                   timings=timings)
+    assert timings["num_occlusion_fallback"] == 1
+    discounted = everything.scores * (1.0 - hidden)
+    order = np.argsort(-discounted, kind="stable")
+    np.testing.assert_allclose(kept.scores, discounted[order])
+    np.testing.assert_allclose(kept.centres, everything.centres[order])
+
+
+def test_occlusion_inputs_are_checked(ckpt, points):
+    with pytest.raises(InputError, match="camera_position"):
+        predict(points, checkpoint=ckpt, camera_position=[0.0, np.nan, 1.0])
+    with pytest.raises(Exception, match="max_occluded"):
+        PredictConfig(max_occluded=1.5)
+
+
+def test_pitch_samples_score_every_pitch_of_each_decoded_pair(ckpt, points):
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          friction_cone_deg=0.0, pitch_samples=0)
+    one, many = {}, {}
+    base = predict(points, checkpoint=ckpt, config=loose, timings=one)
+    spread = predict(points, checkpoint=ckpt, config=loose.replace(pitch_samples=4), timings=many)
+    assert many["num_scored"] == 5 * one["num_scored"]
+    assert len(spread) == 5 * len(base)
+    # each decoded (contact, centre) pair now comes with the regressed pitch and cos θ = ±0.25, ±0.75
+    pairs = {tuple(np.round(np.r_[c[0], m], 9)) for c, m in zip(base.contacts, base.centres)}
+    spread_pairs = {tuple(np.round(np.r_[c[0], m], 9)) for c, m in zip(spread.contacts, spread.centres)}
+    assert spread_pairs == pairs
+    added = np.setdiff1d(np.round(np.abs(np.cos(spread.pitches())), 9), np.round(np.abs(np.cos(base.pitches())), 9))
+    assert set(added.tolist()) <= {0.25, 0.75}
+    assert np.all(np.diff(spread.scores) <= 0)
+    with pytest.raises(Exception, match="pitch_samples"):
+        PredictConfig(pitch_samples=-1)

@@ -68,7 +68,7 @@ def test_cli_predict_prepared_object_writes_gpnet_text(tmp_path, ckpt, prepared,
                  "--out", str(out)]) == 0
     sets = read_gpnet_text(out)
     assert list(sets) == [prepared.root.name]
-    direct = predict(observed.points, checkpoint=ckpt)
+    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
     assert len(direct) > 0
     got = sets[prepared.root.name]
     assert len(got) == len(direct)
@@ -115,7 +115,7 @@ def test_cli_predict_dataset_view_matches_the_rendered_cloud(tmp_path, ckpt, pre
     out = tmp_path / "d.txt"
     assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "0", "--checkpoint", str(ckpt),
                  "--out", str(out)]) == 0
-    direct = predict(observed.points, checkpoint=ckpt)
+    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
     got = read_gpnet_text(out)["box"]
     assert len(got) == len(direct) > 0
     np.testing.assert_allclose(got.centres, direct.centres, atol=1e-6)
@@ -192,7 +192,7 @@ def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prep
     assert main(["predict", "--data", str(data), "--split", "test", "--checkpoint", str(ckpt), "--out", str(out)]) == 0
     sets = read_grasp_sets(out)
     assert list(sets) == ["b", "c"]
-    direct = predict(observed.points, checkpoint=ckpt)
+    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
     np.testing.assert_allclose(sets["c"].centres, direct.centres, atol=1e-9)
     capsys.readouterr()
     assert main(["predict", "--data", str(data), "--split", "val", "--checkpoint", str(ckpt), "--out", str(out)]) == 1

@@ -68,7 +68,8 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
     timings: dict = {}
     start = time.perf_counter()
     grasps = rank_predictions(predict(observed.points, checkpoint=checkpoint, config=predict_config,
-                                      device=device, timings=timings))
+                                      device=device, timings=timings,
+                                      camera_position=observed.view.camera.position))
     seconds = time.perf_counter() - start
     simulated = grasps[:sim_grasps]
     row = {"object_id": object_id, "n_points": int(len(observed.points)), "n_grasps": int(len(grasps)),

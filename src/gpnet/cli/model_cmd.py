@@ -46,9 +46,10 @@ def _read_pose(path: Path):
 
 
 def object_view_points(object_dir: Path, view: int, seed: int = 0, view_config=None):
-    """``(P, 3)`` world-frame object cloud of view ``view`` of ``object_dir``: a prepared object
-    (rendered now, :func:`gpnet.render.run.render_view_cloud`) or a `gpnet render` folder
-    (its ``views/NNN/``, object pixels by instance mask)."""
+    """``(P, 3)`` world-frame object cloud of view ``view`` of ``object_dir`` and the camera's
+    position ``(3,)`` (m, world): a prepared object (rendered now,
+    :func:`gpnet.render.run.render_view_cloud`) or a `gpnet render` folder (its
+    ``views/NNN/``, object pixels by instance mask)."""
     from gpnet.errors import InputError
     from gpnet.objects.prepare import METADATA_FILE
 
@@ -61,7 +62,7 @@ def object_view_points(object_dir: Path, view: int, seed: int = 0, view_config=N
         observed = render_view_cloud(load_prepared(object_dir), view, seed, view_config)
         if len(observed.points) == 0:
             raise InputError(f"--object {object_dir}: view {view} sees no object points")
-        return observed.points
+        return observed.points, observed.view.camera.position
     from gpnet.render.files import read_view
     from gpnet.render.pointcloud import object_points
 
@@ -72,7 +73,8 @@ def object_view_points(object_dir: Path, view: int, seed: int = 0, view_config=N
                              "nor a `gpnet render` folder (no views/)")
         n = len([p for p in (object_dir / "views").iterdir() if p.is_dir()])
         raise InputError(f"--object {object_dir}: no view folder views/{view:03d} (it has {n} views)")
-    return object_points(read_view(folder))
+    rendered = read_view(folder)
+    return object_points(rendered), rendered.camera.position
 
 
 def _split_object_ids(data: Path, split: str) -> list[str]:
@@ -89,7 +91,8 @@ def _split_object_ids(data: Path, split: str) -> list[str]:
 
 def dataset_view_points(data: Path, object_id: str, view: int):
     """``(P, 3)`` object cloud of view ``view`` of ``object_id`` in a gpnet dataset, exactly as
-    training saw it (:meth:`gpnet.data.GraspViewDataset.observed_points`, no noise)."""
+    training saw it (:meth:`gpnet.data.GraspViewDataset.observed_points`, no noise), and the
+    view's camera position ``(3,)`` (m, world)."""
     from gpnet.data.reader import GraspViewDataset
     from gpnet.errors import InputError
 
@@ -98,7 +101,7 @@ def dataset_view_points(data: Path, object_id: str, view: int):
     dataset = GraspViewDataset(data, object_ids=[object_id])
     if not 0 <= view < len(dataset):
         raise InputError(f"--view {view}: object {object_id!r} has {len(dataset)} views (0..{len(dataset) - 1})")
-    return dataset.observed_points(object_id, view)[0]
+    return dataset.observed_points(object_id, view)[0], dataset.view_camera(object_id, view).position
 
 
 def register(app: typer.Typer) -> None:
@@ -185,6 +188,15 @@ def register(app: typer.Typer) -> None:
         friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
                                             "closing axis is farther than this (degrees) from the contact's inward "
                                             "normal (0: off)."),
+        pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
+                                          "(evenly in cos) per decoded contact pair; the classifier ranks them (0: "
+                                          "the regressed pitch only)."),
+        max_occluded: float = typer.Option(0.2, "--max-occluded", min=0.0, max=1.0, help="Drop grasps with more "
+                                           "than this share of a finger pad or the palm in the view's shadow (1: "
+                                           "off; needs the camera: known for --depth, --object and --data, "
+                                           "--camera-position for --cloud)."),
+        camera_position: Optional[str] = typer.Option(None, "--camera-position", help="x,y,z of the camera (m, "
+                                                      "world) that took --cloud."),
         max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N (0: all)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
         threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default; 1 is "
@@ -211,9 +223,11 @@ def register(app: typer.Typer) -> None:
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
-                               friction_cone_deg=friction_cone, score_threshold=score_threshold)
+                               friction_cone_deg=friction_cone, score_threshold=score_threshold,
+                               pitch_samples=pitch_samples, max_occluded=max_occluded)
         if cloud is not None:
-            grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device)
+            camera = _parse_floats(camera_position, 3, "--camera-position") if camera_position else None
+            grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device, camera_position=camera)
             name = cloud.stem
         elif depth is not None:
             if intrinsics is None or camera_pose is None:
@@ -233,20 +247,23 @@ def register(app: typer.Typer) -> None:
                 if object_id is not None:
                     raise InputError("--data takes either --object-id or --split, not both")
                 ids = _split_object_ids(data, split)
-                sets = {i: predict(dataset_view_points(data, i, view), checkpoint=checkpoint, config=config,
-                                   device=device) for i in ids}
+                sets = {}
+                for i in ids:
+                    points, camera = dataset_view_points(data, i, view)
+                    sets[i] = predict(points, checkpoint=checkpoint, config=config, device=device,
+                                      camera_position=camera)
                 write_grasp_sets(out, sets)
                 typer.echo(f"{len(sets)} objects, {sum(len(g) for g in sets.values())} grasps -> {out}")
                 return
             if data is not None:
                 if object_id is None:
                     raise InputError("--data needs --object-id ID (or --split)")
-                points = dataset_view_points(data, object_id, view)
+                points, camera = dataset_view_points(data, object_id, view)
                 name = object_id
             else:
-                points = object_view_points(object_dir, view, seed, ViewConfig(width=width, height=height))
+                points, camera = object_view_points(object_dir, view, seed, ViewConfig(width=width, height=height))
                 name = object_dir.name
-            grasps = predict(points, checkpoint=checkpoint, config=config, device=device)
+            grasps = predict(points, checkpoint=checkpoint, config=config, device=device, camera_position=camera)
         write_grasp_sets(out, {object_id or name: grasps})
         best = f", best score {grasps.scores[0]:.3f}" if len(grasps) else ""
         typer.echo(f"{len(grasps)} grasps{best} -> {out}")

@@ -87,6 +87,10 @@ class GraspViewDataset(torch.utils.data.Dataset):
         fx, fy, cx, cy = view["intrinsics"]
         return Camera(Intrinsics(fx, fy, cx, cy, view["width"], view["height"]), view["extrinsics"])
 
+    def view_camera(self, object_id: str, view_index: int):
+        """The :class:`gpnet.render.Camera` (intrinsics, world ← camera pose) of one view."""
+        return self.camera(read_view(self._path(object_id), view_index))
+
     def observed_points(self, object_id: str, view_index: int, item: int = 0) -> tuple[np.ndarray, int]:
         """``(P, 3)`` float64 world-frame cloud of one view (table removed, cropped) and its scene."""
         from gpnet.render import apply_depth_noise, backproject, workspace_mask

@@ -95,7 +95,8 @@ class GpnetPlanner:
             from gpnet.model.inference import predict  # torch: import on use
 
             def run(points):
-                return predict(points, checkpoint=self.checkpoint, config=self.predict_config, timings=stages)
+                return predict(points, checkpoint=self.checkpoint, config=self.predict_config, timings=stages,
+                               camera_position=observation.camera_position)
         else:
             def run(points):
                 return self._predict(points, checkpoint=self.checkpoint)

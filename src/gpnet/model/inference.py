@@ -18,8 +18,13 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`;
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
-   distribution the grasp classifier was trained on), score with the grasp classifier,
-   keep score >= ``score_threshold``, sort by score.  The original keeps >= 0.5; the
+   distribution the grasp classifier was trained on), optionally give each decoded
+   (contact, centre) pair ``pitch_samples`` more pitches besides the regressed one (the
+   centres of equal bins of cos θ over [−1, 1]; the classifier then chooses among them and
+   NMS keeps more, differently approached grasps: with the shipped checkpoint 7 samples
+   give ~2.5x the grasps per view at a lower simulated success rate, so the default is 0),
+   score every grasp with the grasp classifier, keep score >= ``score_threshold``, sort by
+   score.  The original keeps >= 0.5; the
    shipped checkpoint's classifier also learnt from the network's own decoded grasps,
    most of which fail (``gpnet train --decoded-grasps``), so its scores sit lower, closer
    to success probabilities, and the default is 0.2.
@@ -28,7 +33,17 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    ``approach_distance`` (0.05 m) of a straight approach along −Z, would go below the
    table (z < 0) or hold an observed point (:func:`gpnet.grasp.collision.collision_free`).
    The network is not told about the gripper's body, so this is where it comes in; it
-   can only see what the view saw.
+   can only see what the view saw.  When the camera's position is known (a ``depth``
+   input, or ``camera_position``), also drop grasps with more than ``max_occluded`` (0.2)
+   of a finger pad or the palm in the cloud's shadow, the space behind the observed
+   surface that may be object (:func:`gpnet.grasp.occlusion.occluded_fraction`): a pad
+   there is the far finger behind the object, the main cause of object collisions.  When
+   no grasp passes, all are kept instead, their scores multiplied by their unoccluded
+   share (``1 − occluded``) and re-sorted, so a view with grasps never comes back empty
+   (``timings["num_occlusion_fallback"]`` is 1 then).  Measured with the shipped
+   checkpoint (GPNet protocol, the best 100 of each of 126 views of 70 bundled objects no
+   training saw): object collisions 180 → 65, successes 105 → 106, success@10 % 21.4 →
+   26.2 % and @100 % 22.2 → 26.7 %.
 5. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
    orientation is within 60° (symmetric distance of :mod:`gpnet.grasp`) of a better one.
 
@@ -72,6 +87,8 @@ class PredictConfig(StageConfig):
     approach_distance: float = 0.05
     table_clearance: float = 0.0
     gripper: str = "gpnet_box"   # a bundled gripper name or a gripper folder
+    pitch_samples: int = 0       # 0: the regressed pitch only; K: also K pitches, bin centres of cos θ ∈ [−1, 1]
+    max_occluded: float = 0.2    # 1: off; drop grasps with more of a box than this in the view's shadow
 
     def validate(self) -> None:
         owner = "PredictConfig"
@@ -82,6 +99,9 @@ class PredictConfig(StageConfig):
                              max_grasps=self.max_grasps, approach_distance=self.approach_distance)
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
         require(0.0 <= self.friction_cone_deg <= 180.0, owner, "friction_cone_deg must be in [0, 180] (0: off)")
+        require(isinstance(self.pitch_samples, int) and not isinstance(self.pitch_samples, bool)
+                and 0 <= self.pitch_samples <= 64, owner, "pitch_samples must be an integer in [0, 64]")
+        require(0.0 <= self.max_occluded <= 1.0, owner, "max_occluded must be in [0, 1] (1: off)")
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -200,8 +220,9 @@ def _sync(device) -> None:
 
 @torch.no_grad()
 def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | None = None,
-                  timings: dict | None = None) -> Grasps:
-    """Ranked grasps of a prepared cloud ``(P, 3)`` (output of :func:`prepare_cloud`)."""
+                  timings: dict | None = None, camera_position=None) -> Grasps:
+    """Ranked grasps of a prepared cloud ``(P, 3)`` (output of :func:`prepare_cloud`);
+    ``camera_position (3,)`` (m, world) enables the occlusion check (``max_occluded``)."""
     config = config or PredictConfig()
     timings = {} if timings is None else timings
     model.eval()
@@ -232,6 +253,14 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     if config.friction_cone_deg > 0 and bool(ok.any()):
         ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
+    if config.pitch_samples:
+        # bin centres of K equal bins in cos θ: never exactly ±1 (a horizontal approach,
+        # where the canonical twin's pitch is at the ±π seam)
+        k_bins = config.pitch_samples
+        grid = (torch.arange(k_bins, device=dev, dtype=cos.dtype) * 2.0 + 1.0) / k_bins - 1.0
+        k = config.pitch_samples + 1
+        cos = torch.cat([cos[:, None], grid.expand(cos.shape[0], -1)], 1).reshape(-1)
+        pi, centre, p = pi.repeat_interleave(k), centre.repeat_interleave(k, 0), p.repeat_interleave(k, 0)
     score = torch.sigmoid(model.score_grasps(x, features, pi, centre, cos, candidates=candidates))
     good = score >= config.score_threshold
     _sync(dev)
@@ -247,6 +276,18 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
         free = collision_free(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
                               approach=config.approach_distance, table_clearance=config.table_clearance)
         grasps = grasps[np.nonzero(free)[0]]
+    if config.max_occluded < 1.0 and camera_position is not None and len(grasps):
+        from gpnet.grasp.occlusion import occluded_fraction
+        from gpnet.gripper import load_gripper
+
+        hidden = occluded_fraction(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
+                                   camera_position).max(axis=1)
+        checkable = np.nonzero(hidden <= config.max_occluded)[0]
+        timings["num_occlusion_fallback"] = int(len(checkable) == 0)
+        if len(checkable):
+            grasps = grasps[checkable]
+        else:  # nothing the view could check: the best guesses, discounted by how hidden they are
+            grasps = grasps.replace(scores=grasps.scores * (1.0 - hidden)).sorted_by_score()
     t35 = time.perf_counter()
     if config.nms and len(grasps):
         grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
@@ -259,7 +300,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
 
 def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud=None, checkpoint=None,
             model: GPNet | None = None, config: PredictConfig | None = None, device: str = "cpu",
-            timings: dict | None = None) -> Grasps:
+            timings: dict | None = None, camera_position=None) -> Grasps:
     """Ranked grasps for one view (see the module docstring).
 
     Args:
@@ -277,9 +318,15 @@ def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud
         if intrinsics is None or camera_pose is None:
             raise InputError("predict: depth needs intrinsics and camera_pose")
         points = points_from_depth(depth, intrinsics, camera_pose)
+        if camera_position is None:
+            camera_position = np.asarray(camera_pose, dtype=np.float64)[:3, 3]
     elif cloud is not None:
         points = read_cloud(cloud)
     config = config or PredictConfig()
     model = model if model is not None else load_model(checkpoint, device)
+    if camera_position is not None:
+        camera_position = np.asarray(camera_position, dtype=np.float64).reshape(-1)
+        if camera_position.shape != (3,) or not np.isfinite(camera_position).all():
+            raise InputError(f"predict: camera_position must be a finite (x, y, z), got shape {camera_position.shape}")
     x = prepare_cloud(points, model.config, seed=config.seed)
-    return predict_cloud(model, x, config, timings)
+    return predict_cloud(model, x, config, timings, camera_position)
