@@ -242,7 +242,7 @@ def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
     from gpnet.model.network import prepare_cloud
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, max_occluded=1.0)
+                          friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
     camera = np.asarray(points, np.float64).mean(0) + [0.4, 0.1, 0.3]
     everything = predict(points, checkpoint=ckpt, config=loose, camera_position=camera)
     assert len(predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2))) == len(everything), \
@@ -262,7 +262,7 @@ def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(ckp
     import gpnet.grasp.occlusion as occlusion
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, max_occluded=1.0)
+                          friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
     everything = predict(points, checkpoint=ckpt, config=loose)
     hidden = np.random.default_rng(0).uniform(0.3, 1.0, len(everything))     # every grasp over the limit
     monkeypatch.setattr(occlusion, "occluded_fraction", lambda grasps, *a, **k: np.stack([hidden] * 3, 1))
