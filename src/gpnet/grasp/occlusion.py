@@ -64,32 +64,50 @@ def occluded_points(queries: np.ndarray, points: np.ndarray, camera_position, ra
     """``(Q,)`` bool: query points ``(Q, 3)`` in the shadow of the cloud ``points (P, 3)``
     seen from ``camera_position (3,)`` (the rule in the module docstring).
 
-    One k-d tree over the cloud's unit directions from the camera, one ball query per
-    query point (radius ``ray_radius / range``), the nearest range among the hits compared
-    with the query's.  :func:`occluded_points_naive` is the brute-force twin.
+    One k-d tree over the cloud's unit directions from the camera.  A query can only be
+    occluded if it is farther than the nearest cloud point plus ``margin`` and if the cloud
+    direction nearest to its own lies within its radius (``ray_radius / range``, one
+    vectorised nearest-neighbour query); when that nearest point is also in front of it,
+    it is occluded.  Only the rest (a neighbour on the ray, but behind) needs a ball query
+    and the nearest range among its hits.  :func:`occluded_points_naive` is the
+    brute-force twin.
     """
     from scipy.spatial import cKDTree
 
     points, camera = _check_inputs(points, camera_position)
     queries = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+    occluded = np.zeros(len(queries), dtype=bool)
     if len(points) == 0 or len(queries) == 0:
-        return np.zeros(len(queries), dtype=bool)
+        return occluded
     offsets = points - camera
     ranges = np.linalg.norm(offsets, axis=1)
     query_offsets = queries - camera
     query_ranges = np.linalg.norm(query_offsets, axis=1)
-    safe = np.maximum(query_ranges, 1e-12)  # a query at the camera itself occludes nothing
+    # only queries behind the nearest cloud point can be occluded (this also skips a
+    # query at the camera itself)
+    todo = np.nonzero(ranges.min() < query_ranges - margin)[0]
+    if not len(todo):
+        return occluded
     tree = cKDTree(offsets / np.maximum(ranges, 1e-12)[:, None])
-    near = tree.query_ball_point(query_offsets / safe[:, None], r=ray_radius / safe, return_sorted=False)
+    directions = query_offsets[todo] / query_ranges[todo, None]
+    radius = ray_radius / query_ranges[todo]
+    distance, nearest = tree.query(directions, k=1)
+    on_ray = distance <= radius
+    in_front = on_ray & (ranges[np.minimum(nearest, len(ranges) - 1)] < query_ranges[todo] - margin)
+    occluded[todo[in_front]] = True
+    unsure = np.nonzero(on_ray & ~in_front)[0]          # a cloud point on the ray, but behind
+    if not len(unsure):
+        return occluded
+    near = tree.query_ball_point(directions[unsure], r=radius[unsure], return_sorted=False)
     counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
-    occluded = np.zeros(len(queries), dtype=bool)
-    if not counts.sum():
+    has = counts > 0  # the nearest point is in its ball, up to the rounding of two distance codes
+    if not has.any():
         return occluded
     hits = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
-    has = counts > 0
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])[has]
-    nearest = np.minimum.reduceat(ranges[hits], starts)                            # per query with hits
-    occluded[has] = nearest < query_ranges[has] - margin
+    nearest_range = np.minimum.reduceat(ranges[hits], starts)
+    rows = todo[unsure[has]]
+    occluded[rows] = nearest_range < query_ranges[rows] - margin
     return occluded
 
 
