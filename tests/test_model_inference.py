@@ -254,6 +254,7 @@ def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
     checked = predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2), camera_position=camera,
                       timings=timings)
     assert timings["num_occlusion_fallback"] == 0   # the grasps the view could check, their scores untouched
+    assert {"collision", "occlusion", "nms"} <= set(timings)
     np.testing.assert_allclose(checked.centres, everything.centres[hidden <= 0.2])
     np.testing.assert_allclose(checked.scores, everything.scores[hidden <= 0.2])
 
@@ -276,9 +277,21 @@ def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(ckp
     np.testing.assert_allclose(kept.centres, everything.centres[order])
 
 
-def test_occlusion_inputs_are_checked(ckpt, points):
+def test_occlusion_inputs_are_checked(ckpt, points, tmp_path, capsys):
+    from gpnet.cli.main import main
+
     with pytest.raises(InputError, match="camera_position"):
         predict(points, checkpoint=ckpt, camera_position=[0.0, np.nan, 1.0])
+    np.save(tmp_path / "cloud.npy", points)
+    out = str(tmp_path / "g.h5")
+    assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--camera-position", "0.5,0,0.3",
+                 "--checkpoint", str(ckpt), "--out", out]) == 0
+    assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--camera-position", "0.5,0",
+                 "--checkpoint", str(ckpt), "--out", out]) != 0
+    assert "--camera-position" in capsys.readouterr().err
+    assert main(["predict", "--data", str(tmp_path), "--object-id", "x", "--camera-position", "0.5,0,0.3",
+                 "--checkpoint", str(ckpt), "--out", out]) != 0
+    assert "for --cloud only" in capsys.readouterr().err
     with pytest.raises(Exception, match="max_occluded"):
         PredictConfig(max_occluded=1.5)
 

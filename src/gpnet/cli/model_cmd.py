@@ -222,6 +222,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--out {out}: use a .h5 or .txt file name")
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
+        if camera_position is not None and cloud is None:
+            raise InputError("--camera-position is for --cloud only (the other inputs know their camera)")
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
                                friction_cone_deg=friction_cone, score_threshold=score_threshold,
                                pitch_samples=pitch_samples, max_occluded=max_occluded)

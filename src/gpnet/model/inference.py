@@ -33,10 +33,10 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    ``approach_distance`` (0.05 m) of a straight approach along −Z, would go below the
    table (z < 0) or hold an observed point (:func:`gpnet.grasp.collision.collision_free`).
    The network is not told about the gripper's body, so this is where it comes in; it
-   can only see what the view saw.  When the camera's position is known (a ``depth``
-   input, or ``camera_position``), also drop grasps with more than ``max_occluded`` (0.2)
-   of a finger pad or the palm in the cloud's shadow, the space behind the observed
-   surface that may be object (:func:`gpnet.grasp.occlusion.occluded_fraction`): a pad
+   can only see what the view saw.  Then ``occlusion``: when the camera's position is
+   known (a ``depth`` input, or ``camera_position``), drop grasps with more than
+   ``max_occluded`` (0.2) of a finger pad or the palm in the cloud's shadow, the space
+   behind the observed surface that may be object (:func:`gpnet.grasp.occlusion.occluded_fraction`): a pad
    there is the far finger behind the object, the main cause of object collisions.  When
    no grasp passes, all are kept instead, their scores multiplied by their unoccluded
    share (``1 − occluded``) and re-sorted, so a view with grasps never comes back empty
@@ -222,7 +222,8 @@ def _sync(device) -> None:
 def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | None = None,
                   timings: dict | None = None, camera_position=None) -> Grasps:
     """Ranked grasps of a prepared cloud ``(P, 3)`` (output of :func:`prepare_cloud`);
-    ``camera_position (3,)`` (m, world) enables the occlusion check (``max_occluded``)."""
+    ``camera_position (3,)`` (m, world) enables the occlusion check (``max_occluded``; in
+    its fallback the scores are discounted, see the module docstring)."""
     config = config or PredictConfig()
     timings = {} if timings is None else timings
     model.eval()
@@ -276,6 +277,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
         free = collision_free(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
                               approach=config.approach_distance, table_clearance=config.table_clearance)
         grasps = grasps[np.nonzero(free)[0]]
+    t35 = time.perf_counter()
     if config.max_occluded < 1.0 and camera_position is not None and len(grasps):
         from gpnet.grasp.occlusion import occluded_fraction
         from gpnet.gripper import load_gripper
@@ -288,13 +290,14 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
             grasps = grasps[checkable]
         else:  # nothing the view could check: the best guesses, discounted by how hidden they are
             grasps = grasps.replace(scores=grasps.scores * (1.0 - hidden)).sorted_by_score()
-    t35 = time.perf_counter()
+    t36 = time.perf_counter()
     if config.nms and len(grasps):
         grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
     if config.max_grasps:
         grasps = grasps[:config.max_grasps]
     t4 = time.perf_counter()
-    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, collision=t35 - t3, nms=t4 - t35)
+    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, collision=t35 - t3, occlusion=t36 - t35,
+                   nms=t4 - t36)
     return grasps
 
 
@@ -308,6 +311,9 @@ def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud
             ``camera_pose``; or ``cloud``: a point-cloud file.
         checkpoint: checkpoint file (default: the shipped one); or pass ``model``.
         config: thresholds and NMS settings (:class:`PredictConfig`).
+        camera_position: ``(3,)`` position (m, world) of the camera that took ``points`` or
+            ``cloud``, for the occlusion check (a ``depth`` input brings its own).
+        timings: filled with each stage's seconds and some counts when given.
     Returns:
         :class:`gpnet.grasp.Grasps`, best first.
     """
@@ -323,10 +329,10 @@ def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud
     elif cloud is not None:
         points = read_cloud(cloud)
     config = config or PredictConfig()
-    model = model if model is not None else load_model(checkpoint, device)
     if camera_position is not None:
         camera_position = np.asarray(camera_position, dtype=np.float64).reshape(-1)
         if camera_position.shape != (3,) or not np.isfinite(camera_position).all():
             raise InputError(f"predict: camera_position must be a finite (x, y, z), got shape {camera_position.shape}")
+    model = model if model is not None else load_model(checkpoint, device)
     x = prepare_cloud(points, model.config, seed=config.seed)
     return predict_cloud(model, x, config, timings, camera_position)
