@@ -93,7 +93,7 @@ def occluded_points(queries: np.ndarray, points: np.ndarray, camera_position, ra
     radius = ray_radius / query_ranges[todo]
     distance, nearest = tree.query(directions, k=1)
     on_ray = distance <= radius
-    in_front = on_ray & (ranges[np.minimum(nearest, len(ranges) - 1)] < query_ranges[todo] - margin)
+    in_front = on_ray & (ranges[nearest] < query_ranges[todo] - margin)
     occluded[todo[in_front]] = True
     unsure = np.nonzero(on_ray & ~in_front)[0]          # a cloud point on the ray, but behind
     if not len(unsure):
