@@ -91,7 +91,7 @@ def _split_object_ids(data: Path, split: str) -> list[str]:
 
 def dataset_view_points(data: Path, object_id: str, view: int):
     """``(P, 3)`` object cloud of view ``view`` of ``object_id`` in a gpnet dataset, exactly as
-    training saw it (:meth:`gpnet.data.GraspViewDataset.observed_points`, no noise), and the
+    training saw it (:meth:`gpnet.data.GraspViewDataset.observed_view`, no noise), and the
     view's camera position ``(3,)`` (m, world)."""
     from gpnet.data.reader import GraspViewDataset
     from gpnet.errors import InputError
@@ -101,7 +101,8 @@ def dataset_view_points(data: Path, object_id: str, view: int):
     dataset = GraspViewDataset(data, object_ids=[object_id])
     if not 0 <= view < len(dataset):
         raise InputError(f"--view {view}: object {object_id!r} has {len(dataset)} views (0..{len(dataset) - 1})")
-    return dataset.observed_points(object_id, view)[0], dataset.view_camera(object_id, view).position
+    points, _, camera = dataset.observed_view(object_id, view)
+    return points, camera.position
 
 
 def register(app: typer.Typer) -> None:
@@ -189,7 +190,7 @@ def register(app: typer.Typer) -> None:
                                             "closing axis is farther than this (degrees) from the contact's inward "
                                             "normal (0: off)."),
         pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
-                                          "(evenly in cos) per decoded contact pair; the classifier ranks them (0: "
+                                          "(bin centres of cos) per decoded contact pair; the classifier ranks them (0: "
                                           "the regressed pitch only)."),
         max_occluded: float = typer.Option(0.2, "--max-occluded", min=0.0, max=1.0, help="Drop grasps with more "
                                            "than this share of a finger pad or the palm in the view's shadow (1: "

@@ -87,23 +87,26 @@ class GraspViewDataset(torch.utils.data.Dataset):
         fx, fy, cx, cy = view["intrinsics"]
         return Camera(Intrinsics(fx, fy, cx, cy, view["width"], view["height"]), view["extrinsics"])
 
-    def view_camera(self, object_id: str, view_index: int):
-        """The :class:`gpnet.render.Camera` (intrinsics, world ← camera pose) of one view."""
-        return self.camera(read_view(self._path(object_id), view_index))
-
     def observed_points(self, object_id: str, view_index: int, item: int = 0) -> tuple[np.ndarray, int]:
         """``(P, 3)`` float64 world-frame cloud of one view (table removed, cropped) and its scene."""
+        points, scene, _ = self.observed_view(object_id, view_index, item)
+        return points, scene
+
+    def observed_view(self, object_id: str, view_index: int, item: int = 0):
+        """:meth:`observed_points` and the view's :class:`gpnet.render.Camera` (intrinsics,
+        world ← camera pose), from one read of the view."""
         from gpnet.render import apply_depth_noise, backproject, workspace_mask
 
         view = read_view(self._path(object_id), view_index)
+        camera = self.camera(view)
         depth = view["depth"]
         if self.noise is not None:
             rng = np.random.default_rng([self.seed, item])
             depth = apply_depth_noise(depth, self.noise, rng)
-        points = backproject(depth, self.camera(view), "world")
+        points = backproject(depth, camera, "world")
         points = points[points[:, 2] > self.cloud.table_z]
         points = points[workspace_mask(points, self.cloud)]
-        return points, int(view["scene"])
+        return points, int(view["scene"]), camera
 
     def __getitem__(self, item: int) -> dict:
         object_id, view_index = self.index[item]

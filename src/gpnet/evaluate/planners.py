@@ -75,8 +75,9 @@ class GpnetPlanner:
     """The network: ``predict(points, checkpoint=...) -> Grasps``, ranked by its scores.
 
     The default ``predict`` is :func:`gpnet.model.inference.predict` with ``predict_config``
-    (a :class:`gpnet.model.inference.PredictConfig`; None: its defaults); its per-stage
-    timings are reported.  The model is loaded (and cached) by the first call, so a
+    (a :class:`gpnet.model.inference.PredictConfig`; None: its defaults) and the
+    observation's camera position (for its occlusion check); its per-stage timings are
+    reported.  The model is loaded (and cached) by the first call, so a
     benchmark's first, warm-up call includes the loading.
     """
 

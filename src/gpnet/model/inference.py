@@ -257,11 +257,10 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     if config.pitch_samples:
         # bin centres of K equal bins in cos θ: never exactly ±1 (a horizontal approach,
         # where the canonical twin's pitch is at the ±π seam)
-        k_bins = config.pitch_samples
-        grid = (torch.arange(k_bins, device=dev, dtype=cos.dtype) * 2.0 + 1.0) / k_bins - 1.0
-        k = config.pitch_samples + 1
-        cos = torch.cat([cos[:, None], grid.expand(cos.shape[0], -1)], 1).reshape(-1)
-        pi, centre, p = pi.repeat_interleave(k), centre.repeat_interleave(k, 0), p.repeat_interleave(k, 0)
+        k = config.pitch_samples
+        grid = (torch.arange(k, device=dev, dtype=cos.dtype) * 2.0 + 1.0) / k - 1.0
+        cos = torch.cat([cos[:, None], grid.expand(cos.shape[0], -1)], 1).reshape(-1)   # regressed first
+        pi, centre, p = pi.repeat_interleave(k + 1), centre.repeat_interleave(k + 1, 0), p.repeat_interleave(k + 1, 0)
     score = torch.sigmoid(model.score_grasps(x, features, pi, centre, cos, candidates=candidates))
     good = score >= config.score_threshold
     _sync(dev)
@@ -270,20 +269,22 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     t3 = time.perf_counter()
     timings["num_scored"] = int(pi.shape[0])
     timings["num_above_threshold"] = len(grasps)
+    occlusion = config.max_occluded < 1.0 and camera_position is not None
+    if (config.collision_check or occlusion) and len(grasps):
+        from gpnet.gripper import load_gripper
+
+        gripper, cloud = load_gripper(config.gripper), x.double().cpu().numpy()
     if config.collision_check and len(grasps):
         from gpnet.grasp.collision import collision_free
-        from gpnet.gripper import load_gripper
 
-        free = collision_free(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
-                              approach=config.approach_distance, table_clearance=config.table_clearance)
+        free = collision_free(grasps, gripper, cloud, approach=config.approach_distance,
+                              table_clearance=config.table_clearance)
         grasps = grasps[np.nonzero(free)[0]]
     t35 = time.perf_counter()
-    if config.max_occluded < 1.0 and camera_position is not None and len(grasps):
+    if occlusion and len(grasps):
         from gpnet.grasp.occlusion import occluded_fraction
-        from gpnet.gripper import load_gripper
 
-        hidden = occluded_fraction(grasps, load_gripper(config.gripper), x.double().cpu().numpy(),
-                                   camera_position).max(axis=1)
+        hidden = occluded_fraction(grasps, gripper, cloud, camera_position).max(axis=1)         # (N,)
         checkable = np.nonzero(hidden <= config.max_occluded)[0]
         timings["num_occlusion_fallback"] = int(len(checkable) == 0)
         if len(checkable):
