@@ -90,7 +90,7 @@ def run_reference_rows(shared: Path, rows: list[dict], config) -> tuple[np.ndarr
         stamps = [time.process_time()]
         result = simulate_gpnet(mesh, grasps, config, progress=lambda k: stamps.append(time.process_time()),
                                 gpnet_object=obj)
-        statuses[idx] = result.status
+        statuses[idx] = result.outcome
         seconds[idx] = np.diff(stamps) + (stamps[0] - t0) / len(idx)
     return statuses, seconds, time.process_time() - cpu_start, time.perf_counter() - start
 
@@ -362,7 +362,7 @@ def bench_gpnet_phases(shared: Path, stride: int = 8) -> dict:
         for start in range(0, len(idx), config.trials_per_world):
             with TimedWorld(mesh, config, obj) as world:
                 chunk = idx[start:start + config.trials_per_world]
-                ours[chunk] = world.run(grasps[start:start + config.trials_per_world]).status
+                ours[chunk] = world.run(grasps[start:start + config.trials_per_world]).outcome
     cpu = time.process_time() - cpu0
     stepping = sum(v[1] for v in totals.values())
     print(f"\n[gpnet protocol, phases] {len(rows)} trials in {cpu:.1f} CPU s ({len(rows) / cpu:.1f} trials/s/core), "

@@ -23,11 +23,36 @@ def ckpt(tiny_checkpoint):
 
 
 @pytest.fixture(scope="module")
-def demo_out(tmp_path_factory, ckpt):
+def demo_run(tmp_path_factory, ckpt):
+    """The demo (both protocols), every engine call recorded through the engine registry."""
+    from gpnet.sim import engines
+
     out = tmp_path_factory.mktemp("demo") / "out"
-    assert main(["demo", "--out", str(out), "--checkpoint", str(ckpt), *SMALL, "--sim-grasps", "6",
-                 "--count", "6", "--threads", "1"]) == 0
-    return out
+    calls = []
+    with pytest.MonkeyPatch.context() as patch:
+        for key in (("pybullet", "gpnet"), ("pybullet", "seed")):
+            real = engines.engine_function(*key)
+
+            def recorder(*args, _real=real, _key=key, **kwargs):
+                calls.append(_key)
+                return _real(*args, **kwargs)
+
+            patch.setitem(engines.ENGINE_FUNCTIONS, key, recorder)
+        assert main(["demo", "--out", str(out), "--checkpoint", str(ckpt), *SMALL, "--sim-grasps", "6",
+                     "--count", "6", "--threads", "1", "--seed-protocol"]) == 0
+    return out, calls
+
+
+@pytest.fixture(scope="module")
+def demo_out(demo_run):
+    return demo_run[0]
+
+
+def test_demo_simulates_through_the_engine_registry(demo_run):
+    out, calls = demo_run
+    row = json.loads((out / "summary.json").read_text())["objects"][0]
+    assert calls == [("pybullet", "gpnet"), ("pybullet", "seed")]
+    assert len(row["gpnet_success"]) == len(row["seed_success"]) == 4
 
 
 def test_demo_writes_grasps_simulation_summary_and_picture(demo_out):
@@ -48,7 +73,7 @@ def test_demo_writes_grasps_simulation_summary_and_picture(demo_out):
 
     outcome = read_quality(demo_out / "simulated.h5", "outcome")[MUG]
     assert outcome.shape == (n_sim,)
-    counts = top_k_counts(n_sim, [10, 30, 50, 100])
+    counts = top_k_counts(n_sim, [10, 30, 50, 100], "gpnet-sim")  # the simulation rule
     expected = [100.0 * np.mean(outcome[:c] == 0) for c in counts]
     np.testing.assert_allclose(row["gpnet_success"], expected)
     np.testing.assert_allclose(read_grasp_sets(demo_out / "simulated.h5")[MUG].centres, grasps.centres[:n_sim])

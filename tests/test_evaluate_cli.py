@@ -43,10 +43,22 @@ def test_evaluate_rule_report(workspace, capsys):
     assert code == 0, captured.err
     assert "without predictions (counted as 0): b" in captured.out
     summary = json.loads((out / "summary.json").read_text())
-    # "a": top-k counts 1, 1, 2, 3 of [hit, hit(twin), miss] -> 100/100/100/66.7; "b": 0
+    # "a": top-k counts (GPNet's rule) 1, 1, 1, 3 of [hit, hit(twin), miss] -> 100/100/100/66.7; "b": 0
     np.testing.assert_allclose(summary["rule"]["success"], [50.0, 50.0, 50.0, 100.0 / 3.0])
-    # "a" has 2 positives: coverage 50/50/100/100; "b" 0 -> halves
+    # "a" has 2 positives: coverage 50/50/50/100; "b" 0 -> halves
+    np.testing.assert_allclose(summary["rule"]["coverage"], [25.0, 25.0, 25.0, 50.0])
+    assert summary["rule"]["config"]["top_k_rule"] == "gpnet-rule"
+    # --top-k-rule ceil: 1, 1, 2, 3
+    assert main(["evaluate", "--predictions", str(root / "pred.txt"), "--objects", str(objects),
+                 "--ground-truth", str(root / "gt.h5"), "--top-k-rule", "ceil", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
     np.testing.assert_allclose(summary["rule"]["coverage"], [25.0, 25.0, 50.0, 50.0])
+    capsys.readouterr()
+    assert main(["evaluate", "--predictions", str(root / "pred.txt"), "--objects", str(objects),
+                 "--ground-truth", str(root / "gt.h5"), "--top-k-rule", "floor"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "top_k_rule must be one of ceil, gpnet-sim, gpnet-rule" in err
+    assert err.count("\n") == 1
     assert summary["rule"]["missing_predictions"] == ["b"]
     assert (out / "success_coverage.png").is_file() and "`b`" in (out / "report.md").read_text()
 
@@ -89,15 +101,17 @@ def test_evaluate_bad_arguments(workspace, capsys):
 
 
 def test_evaluate_sim_then_view_by_outcome(workspace, capsys, monkeypatch):
-    import gpnet.sim
+    from gpnet.sim import TrialResults, engines
 
     calls = []
 
-    def fake_simulate_gpnet(mesh_path, grasps, config=None):
+    def fake_simulate_gpnet(mesh_path, grasps, config=None, progress=None, gpnet_object=None):
         calls.append((mesh_path.name, len(grasps)))
-        return np.where(grasps.centres[:, 2] < 0.1, 0, 1)   # the far-away miss "collides"
+        n = len(grasps)
+        codes = np.where(grasps.centres[:, 2] < 0.1, 0, 1)   # the far-away miss "collides"
+        return TrialResults.unmeasured(codes, np.ones(n), np.full(n, np.nan), protocol="gpnet")
 
-    monkeypatch.setattr(gpnet.sim, "simulate_gpnet", fake_simulate_gpnet, raising=False)
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "gpnet"), fake_simulate_gpnet)
     root, objects = workspace
     out = root / "simreport"
     code = main(["evaluate", "--predictions", str(root / "pred.txt"), "--objects", str(objects), "--sim",
@@ -125,6 +139,45 @@ def test_evaluate_sim_then_view_by_outcome(workspace, capsys, monkeypatch):
     assert "no 'outcome' quality" in capsys.readouterr().err
     assert main(["view", "--grasps", str(root / "pred.txt")]) == 1
     assert "--png FILE and/or --serve" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--engine", "odes"], "unknown engine 'odes' (use pybullet, mujoco)"),
+    (["--engine", "mujoco"], "the mujoco engine does not run the gpnet protocol"),
+    (["--protocol", "magic"], "unknown protocol 'magic' (use seed, gpnet)"),
+    (["--protocol", "seed"], "--sim --protocol seed needs --data DATASET"),
+])
+def test_evaluate_sim_engine_and_protocol_errors(workspace, capsys, args, message):
+    root, objects = workspace
+    code = main(["evaluate", "--predictions", str(root / "pred.txt"), "--objects", str(objects), "--sim", *args])
+    err = capsys.readouterr().err
+    assert code == 1 and err.startswith("error:") and err.count("\n") == 1
+    assert message in err, err
+
+
+def test_benchmark_planners_sim_goes_through_the_engine_registry(workspace, capsys, monkeypatch):
+    from gpnet.sim import TrialResults, engines
+
+    calls = []
+
+    def fake(mesh_path, grasps, config=None, progress=None, gpnet_object=None):
+        calls.append(mesh_path.name)
+        n = len(grasps)
+        return TrialResults.unmeasured(np.zeros(n), np.ones(n), np.full(n, np.nan), protocol="gpnet")
+
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "gpnet"), fake)
+    root, objects = workspace
+    box = trimesh.load(objects / "a.obj")
+    obs_file = root / "obs.npz"
+    save_observations(obs_file, [Observation("a", np.asarray(box.sample(500)), None, 0)])
+    base = ["benchmark-planners", "--objects", str(objects), "--observations", str(obs_file), "--planner", "random",
+            "--n-grasps", "20", "--sim", "--max-sim-grasps", "5"]
+    assert main(base + ["--out", str(root / "bench")]) == 0, capsys.readouterr().err
+    assert calls == ["a.obj"]
+    summary = json.loads((root / "bench" / "summary.json").read_text())
+    assert summary["benchmark"]["planners"][0]["sim_success"] == [100.0] * 4
+    assert main(base + ["--engine", "mujoco"]) == 1
+    assert "does not run the gpnet protocol" in capsys.readouterr().err
 
 
 def test_benchmark_planners_on_saved_observations(workspace, capsys):

@@ -19,7 +19,7 @@ from gpnet.evaluate.planners import (
     make_planner,
 )
 from gpnet.evaluate.planners import gripper_boxes, gripper_hits_points, gripper_lowest_z
-from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
+from gpnet.sim import protocol_spec
 from gpnet.grasp import Grasps
 from gpnet.gripper import load_gripper
 
@@ -191,7 +191,7 @@ class FixedPlanner:
 
 
 class AllSucceed:
-    status_names = GPNET_STATUS_NAMES
+    status_names = protocol_spec("gpnet").names
     success_code = 0
 
     def simulate(self, object_id, grasps):
@@ -209,7 +209,8 @@ def test_benchmark_runs_every_planner_on_the_same_views():
     planners = [FixedPlanner("good", good, 0.5), FixedPlanner("bad", bad, 2.0), FixedPlanner("none", Grasps.empty(), 0.1)]
     result = run_benchmark(observations, planners, gt, BenchmarkConfig(n_grasps=4), simulator=AllSucceed())
     rows = {r["planner"]: r for r in result.table()}
-    assert rows["good"]["success"] == [100.0] * 4 and rows["good"]["coverage"] == [25.0, 50.0, 50.0, 100.0]
+    # GPNet's rule on 4 predictions: top 1, 1, 2, 4 -> each covers that many of the 4 positives
+    assert rows["good"]["success"] == [100.0] * 4 and rows["good"]["coverage"] == [25.0, 25.0, 50.0, 100.0]
     assert rows["bad"]["success"] == [0.0] * 4
     assert rows["none"]["success"] == [0.0] * 4 and rows["none"]["coverage"] == [0.0] * 4
     assert rows["good"]["mean_s"] == 0.5 and rows["good"]["seconds_per_10k"] == pytest.approx(0.5 * 10_000 / 4)

@@ -13,7 +13,8 @@ from gpnet.evaluate.config import BenchmarkConfig, RuleConfig, SimEvalConfig
 from gpnet.evaluate.planners import Observation
 from gpnet.evaluate.report import calibration_bins, markdown_table, write_report
 from gpnet.evaluate.rule import ObjectMatches, RuleEvaluation
-from gpnet.evaluate.simulation import GPNET_STATUS_NAMES, ObjectOutcomes, SimEvaluation
+from gpnet.evaluate.simulation import ObjectOutcomes, SimEvaluation
+from gpnet.sim import protocol_spec
 from gpnet.grasp import Grasps
 
 
@@ -39,7 +40,7 @@ def sim_eval() -> SimEvaluation:
     scores = np.sort(rng.uniform(0, 1, 40))[::-1]
     statuses = np.where(rng.uniform(0, 1, 40) < scores, 0, rng.integers(1, 7, 40))
     items = (ObjectOutcomes("a", statuses, scores, 40), ObjectOutcomes("b", np.zeros(0, np.int64), np.zeros(0), 0))
-    return SimEvaluation(items, SimEvalConfig(), GPNET_STATUS_NAMES)
+    return SimEvaluation(items, SimEvalConfig(), protocol_spec("gpnet").names)
 
 
 def test_rule_and_sim_report(tmp_path):
@@ -51,9 +52,10 @@ def test_rule_and_sim_report(tmp_path):
                    "`b`", "Objects without positives", "`c`", "## Simulation-based evaluation (gpnet protocol)",
                    "sim success@50%", "![calibration](calibration.png)", "### Score calibration"):
         assert needle in text, needle
-    # a: top-k counts 1, 2, 2, 4 -> success 100/50/50/75, coverage 33.3/33.3/33.3/66.7;
+    # a: top-k counts (GPNet's rule) 1, 1, 2, 4 -> success 100/100/50/75, coverage 33.3/33.3/33.3/66.7;
     # b (no predictions) scores 0; c (no positives) scores success 0 and is left out of coverage
-    assert "| mean over 3 | 6 | 5 | 33.3 | 16.7 | 16.7 | 25.0 | 16.7 | 16.7 | 16.7 | 33.3 |" in text
+    assert "| mean over 3 | 6 | 5 | 33.3 | 33.3 | 16.7 | 25.0 | 16.7 | 16.7 | 16.7 | 33.3 |" in text
+    assert "top-k rule `gpnet-rule`" in text and "top-k rule `gpnet-sim`" in text and "Engine `pybullet`" in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["rule"]["missing_predictions"] == ["b"] and summary["rule"]["without_positives"] == ["c"]
     assert summary["sim"]["outcomes"]["success"] + sum(

@@ -56,16 +56,19 @@ def test_hand_built_success_and_coverage(hand_case):
     m = match_predictions(predictions, positives, RuleConfig())
     assert m.prediction_matched.tolist() == [True, False, True, False, False]
     assert m.first_match_rank.tolist() == [0, 2]
-    # top-k counts for N = 5: 1, 2, 3, 5
-    np.testing.assert_allclose(m.success_percent(KS), [100.0, 50.0, 200.0 / 3.0, 40.0])
-    np.testing.assert_allclose(m.coverage_percent(KS), [50.0, 50.0, 100.0, 100.0])
+    # GPNet's rule (the default), top-k counts for N = 5: int(0.5) -> 1, int(1.5) = 1, int(2.5) = 2, 5
+    np.testing.assert_allclose(m.success_percent(KS), [100.0, 100.0, 50.0, 40.0])
+    np.testing.assert_allclose(m.coverage_percent(KS), [50.0, 50.0, 50.0, 100.0])
+    # the ceil rule: 1, 2, 3, 5
+    np.testing.assert_allclose(m.success_percent(KS, "ceil"), [100.0, 50.0, 200.0 / 3.0, 40.0])
+    np.testing.assert_allclose(m.coverage_percent(KS, "ceil"), [50.0, 50.0, 100.0, 100.0])
 
 
 def test_symmetry_twin_matches_only_when_symmetric(hand_case):
     predictions, positives = hand_case
     m = match_predictions(predictions, positives, RuleConfig(symmetric=False))
     assert m.prediction_matched.tolist() == [True, False, False, False, False]
-    np.testing.assert_allclose(m.success_percent(KS), [100.0, 50.0, 100.0 / 3.0, 20.0])
+    np.testing.assert_allclose(m.success_percent(KS), [100.0, 100.0, 50.0, 20.0])
     np.testing.assert_allclose(m.coverage_percent(KS), [50.0, 50.0, 50.0, 50.0])
 
 
@@ -84,12 +87,22 @@ def test_thresholds_are_inclusive_and_configurable():
     assert match_predictions(outside_a, positive, wide).prediction_matched.all()
 
 
-def test_top_k_counts():
-    assert top_k_counts(10, KS).tolist() == [1, 3, 5, 10]
-    assert top_k_counts(5, KS).tolist() == [1, 2, 3, 5]
-    assert top_k_counts(1, KS).tolist() == [1, 1, 1, 1]
-    assert top_k_counts(0, KS).tolist() == [0, 0, 0, 0]
-    assert top_k_counts(10_000, KS).tolist() == [1000, 3000, 5000, 10000]
+def test_top_k_counts_is_reexported_with_the_rule_argument():
+    assert top_k_counts(5, KS, "ceil").tolist() == [1, 2, 3, 5]
+    assert top_k_counts(5, KS, "gpnet-rule").tolist() == [1, 1, 2, 5]
+
+
+def test_the_rule_config_picks_the_top_k_rule(hand_case):
+    predictions, positives = hand_case
+    gt = DictGroundTruth({"a": (positives, np.ones(2, bool))})
+    default = evaluate_rule({"a": predictions}, gt)
+    assert default.config.top_k_rule == "gpnet-rule"
+    np.testing.assert_allclose(default.mean_success(), [100.0, 100.0, 50.0, 40.0])
+    ceil = evaluate_rule({"a": predictions}, gt, RuleConfig(top_k_rule="ceil"))
+    np.testing.assert_allclose(ceil.mean_success(), [100.0, 50.0, 200.0 / 3.0, 40.0])
+    np.testing.assert_allclose(ceil.mean_coverage(), [50.0, 50.0, 100.0, 100.0])
+    with pytest.raises(ConfigError, match="top_k_rule must be one of ceil, gpnet-sim, gpnet-rule"):
+        RuleConfig(top_k_rule="round")
 
 
 def naive_matches(pred: Grasps, pos: Grasps, cfg: RuleConfig):
@@ -183,7 +196,7 @@ def test_ground_truth_from_files(tmp_path, hand_case):
     per = {r["label"]: r for r in result.per_object()}
     # only positive 0 remains for "a"; it is matched by prediction 0
     assert per["a"]["coverage"] == [100.0] * 4
-    np.testing.assert_allclose(per["a"]["success"], [100.0, 50.0, 100.0 / 3.0, 20.0])
+    np.testing.assert_allclose(per["a"]["success"], [100.0, 100.0, 50.0, 20.0])  # top 1, 1, 2, 5
     with pytest.raises(InputError, match="no ground truth"):
         gt.grasps("nope")
 

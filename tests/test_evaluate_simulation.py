@@ -8,13 +8,15 @@ import pytest
 from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.evaluate.config import SimEvalConfig
 from gpnet.evaluate.simulation import (
-    GPNET_STATUS_NAMES,
     GpnetProtocolSimulator,
     evaluate_sim,
     find_mesh,
     list_mesh_ids,
 )
 from gpnet.grasp import Grasps
+from gpnet.sim import TrialResults, engines, protocol_spec
+
+GPNET_STATUS_NAMES = protocol_spec("gpnet").names
 
 KS = (10, 30, 50, 100)
 
@@ -72,9 +74,13 @@ def test_max_grasps_cut_and_missing_objects():
     assert sim.calls == [("a", 4)]      # "b" has no predictions: never simulated
     assert result.missing_predictions == ["b"]
     per = {r["object_id"]: r for r in result.per_object()}
-    np.testing.assert_allclose(per["a"]["success"], [100.0, 50.0, 50.0, 50.0])
+    # gpnet-sim top-k sets of 4: int(0.4) -> 1, round(1.2) = 1, round(2.0) = 2, 4
+    np.testing.assert_allclose(per["a"]["success"], [100.0, 100.0, 50.0, 50.0])
     assert per["b"]["success"] == [0.0] * 4
-    np.testing.assert_allclose(result.mean_success(), [50.0, 25.0, 25.0, 25.0])
+    np.testing.assert_allclose(result.mean_success(), [50.0, 50.0, 25.0, 25.0])
+    # the ceil rule: ceil(1.2) = 2 at 30 %
+    ceil = evaluate_sim({"a": scored(10)}, ["a"], sim, cfg.replace(top_k_rule="ceil"))
+    np.testing.assert_allclose(ceil.mean_success(), [100.0, 50.0, 50.0, 50.0])
 
 
 def test_unknown_objects_and_bad_simulator_output():
@@ -90,7 +96,18 @@ def test_unknown_objects_and_bad_simulator_output():
         evaluate_sim({"a": scored(3)}, ["a"], Short(np.zeros(3, int)))
 
 
-def test_gpnet_protocol_adapter_finds_meshes_and_passes_grasps(tmp_path):
+class Prepared:
+    """Stands in for a prepared object (the fake engines never open it)."""
+
+    def __init__(self, object_id: str):
+        self.object_id = object_id
+
+
+def fake_gpnet_results(n: int, code: int) -> TrialResults:
+    return TrialResults.unmeasured(np.full(n, code), np.zeros(n), np.full(n, np.nan), protocol="gpnet")
+
+
+def test_gpnet_protocol_adapter_finds_meshes_and_passes_grasps(tmp_path, monkeypatch):
     (tmp_path / "obj1.obj").write_text("v 0 0 0\n")
     (tmp_path / "obj2.stl").write_bytes(b"solid\n")
     (tmp_path / "notes.md").write_text("x")
@@ -98,17 +115,16 @@ def test_gpnet_protocol_adapter_finds_meshes_and_passes_grasps(tmp_path):
     assert find_mesh(tmp_path, "obj2").name == "obj2.stl"
     seen = {}
 
-    class Results:  # the simulator may return a results object with .outcome
-        def __init__(self, n):
-            self.outcome = np.full(n, 5, np.int8)
+    def fake(mesh_path, grasps, config=None, progress=None, gpnet_object=None):
+        seen["mesh"], seen["n"], seen["config"] = mesh_path, len(grasps), type(config).__name__
+        return fake_gpnet_results(len(grasps), 5)
 
-    def fake(mesh_path, grasps, config=None):
-        seen["mesh"], seen["n"] = mesh_path, len(grasps)
-        return Results(len(grasps))
-
-    sim = GpnetProtocolSimulator(tmp_path, simulate_fn=fake)
+    # the simulator reaches the physics through the engine registry, nothing else
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "gpnet"), fake)
+    sim = GpnetProtocolSimulator(tmp_path)
+    assert sim.status_names == GPNET_STATUS_NAMES and sim.success_code == 0
     result = evaluate_sim({"obj1": scored(4)}, ["obj1"], sim)
-    assert seen == {"mesh": tmp_path / "obj1.obj", "n": 4}
+    assert seen == {"mesh": tmp_path / "obj1.obj", "n": 4, "config": "GpnetProtocolConfig"}
     assert result.outcome_counts()["fallen"] == 4
     with pytest.raises(InputError, match="no mesh for object 'nope'"):
         sim.simulate("nope", scored(1))
@@ -116,33 +132,74 @@ def test_gpnet_protocol_adapter_finds_meshes_and_passes_grasps(tmp_path):
         list_mesh_ids(tmp_path / "absent")
 
 
+def test_an_engine_returning_the_wrong_rows_is_an_error(tmp_path, monkeypatch):
+    (tmp_path / "obj1.obj").write_text("v 0 0 0\n")
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "gpnet"),
+                        lambda mesh, grasps, config, **kw: fake_gpnet_results(len(grasps) - 1, 0))
+    with pytest.raises(GpnetError, match="returned 2 gpnet-protocol results for 3"):
+        GpnetProtocolSimulator(tmp_path).simulate("obj1", scored(3))
+
+
 def test_bad_sim_config():
-    with pytest.raises(ConfigError, match="protocol"):
+    with pytest.raises(ConfigError, match="unknown protocol 'mujoco'"):
         SimEvalConfig(protocol="mujoco")
+    with pytest.raises(ConfigError, match="unknown engine 'bullet'.*pybullet, mujoco"):
+        SimEvalConfig(engine="bullet")
+    with pytest.raises(ConfigError, match="does not run the gpnet protocol"):
+        SimEvalConfig(engine="mujoco", protocol="gpnet")
+    assert SimEvalConfig(engine="mujoco", protocol="seed").engine == "mujoco"
+    with pytest.raises(ConfigError, match="top_k_rule"):
+        SimEvalConfig(top_k_rule="floor")
     with pytest.raises(ConfigError, match="max_grasps_per_object"):
         SimEvalConfig(max_grasps_per_object=-1)
 
 
-def test_seed_protocol_adapter_passes_prepared_object_pose_and_gripper():
+def test_seed_protocol_adapter_passes_prepared_object_pose_and_gripper(monkeypatch):
     from gpnet.evaluate.simulation import SeedProtocolSimulator
 
     seen = {}
 
-    class Results:
-        def __init__(self, n):
-            self.outcome = np.array([0, 6, 0][:n], np.int8)
-
     def fake(prepared, pose, grasps, gripper, config, seed):
-        seen.update(prepared=prepared, pose=pose, n=len(grasps), gripper=gripper.name, seed=seed)
-        return Results(len(grasps))
+        seen.update(prepared=prepared.object_id, pose=pose.tolist(), n=len(grasps), gripper=gripper.name, seed=seed,
+                    contacts=bool(np.isnan(grasps.contacts).all()))
+        n = len(grasps)
+        return TrialResults(np.array([0, 6, 0][:n]), np.full((n, 2, 3), np.nan), np.zeros(n), np.zeros(n),
+                            np.zeros(n), protocol="seed")
 
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "seed"), fake)
     pose = np.eye(4)
-    sim = SeedProtocolSimulator(lambda oid: (f"prepared:{oid}", pose), seed=7, simulate_fn=fake)
+    sim = SeedProtocolSimulator(lambda oid: (Prepared(f"prepared:{oid}"), pose), seed=7)
     assert sim.status_names[6] == "dropped"
     result = evaluate_sim({"a": scored(3)}, ["a"], sim)
-    assert seen == {"prepared": "prepared:a", "pose": pose, "n": 3, "gripper": "gpnet_box", "seed": 7}
+    assert seen == {"prepared": "prepared:a", "pose": pose.tolist(), "n": 3, "gripper": "gpnet_box", "seed": 7,
+                    "contacts": True}
     assert result.outcome_counts()["dropped"] == 1
+    # gpnet-sim top-k sets of 3: 1, 1, 2, 3
     np.testing.assert_allclose(result.mean_success(), [100.0, 100.0, 50.0, 200 / 3])
+
+
+def test_the_same_simulator_runs_another_engine(monkeypatch):
+    """``engine`` picks the registry entry: a fake mujoco seed engine is called instead of pybullet's."""
+    from gpnet.evaluate.simulation import ProtocolSimulator
+    from gpnet.sim import SimTarget
+
+    calls = []
+
+    def fake(name):
+        def run(prepared, pose, grasps, gripper, config, seed):
+            calls.append(name)
+            n = len(grasps)
+            return TrialResults(np.zeros(n), np.full((n, 2, 3), np.nan), np.zeros(n), np.zeros(n), np.zeros(n))
+        return run
+
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("pybullet", "seed"), fake("pybullet"))
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("mujoco", "seed"), fake("mujoco"))
+    target = SimTarget.scene(Prepared("p"), np.eye(4))
+    ProtocolSimulator(lambda oid: target, "seed", "mujoco").simulate("a", scored(2))
+    ProtocolSimulator(lambda oid: target, "seed").simulate("a", scored(2))
+    assert calls == ["mujoco", "pybullet"]
+    with pytest.raises(ConfigError, match="unknown engine 'odes'"):
+        ProtocolSimulator(lambda oid: target, "seed", "odes")
 
 
 def test_seed_adapter_judges_the_lift_not_the_predicted_contacts(tmp_path):

@@ -12,7 +12,7 @@ pytest.importorskip("pybullet")
 trimesh = pytest.importorskip("trimesh")
 
 from gpnet.cli.main import main  # noqa: E402
-from gpnet.cli.simulate_cmd import success_at_k  # noqa: E402
+from gpnet.evaluate.topk import success_at_k  # noqa: E402
 from gpnet.grasp import CentreConvention, Grasps, write_gpnet_text, write_grasp_sets  # noqa: E402
 
 # SIMULATOR centres on the 5 cm cube: success, ground collision, untouched, success
@@ -42,7 +42,7 @@ def read_table(path: Path) -> list[dict]:
 
 def test_success_at_k_uses_file_order():
     success = np.array([1, 0, 0, 0, 0, 0, 0, 0, 0, 1], bool)
-    assert success_at_k(success) == pytest.approx([100.0, 100 / 3, 20.0, 20.0])
+    assert success_at_k(success, (10, 30, 50, 100), "gpnet-sim").tolist() == pytest.approx([100.0, 100 / 3, 20.0, 20.0])
 
 
 def test_simulate_text_file_writes_the_table(tmp_path, objects, capsys):
@@ -90,7 +90,8 @@ def test_bad_options(tmp_path, objects, capsys):
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--out", str(tmp_path / "t.xlsx")]) == 1
     assert "extension" in capsys.readouterr().err
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--protocol", "magic"]) == 1
-    assert "--protocol" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "unknown protocol 'magic'" in err and "seed, gpnet" in err
 
 
 def test_parquet_table(tmp_path, objects, capsys):

@@ -67,7 +67,7 @@ def run_reference(shared: Path, rows: list[dict], config: GpnetProtocolConfig | 
         by_object.setdefault(r["object_id"], []).append(i)
     for object_id, idx in by_object.items():
         mesh = shared / "objects" / "gpnet-train" / f"{object_id}.obj"
-        out[idx] = simulate_gpnet(mesh, reference_grasps([rows[i] for i in idx]), config).status
+        out[idx] = simulate_gpnet(mesh, reference_grasps([rows[i] for i in idx]), config).outcome
     return out
 
 
@@ -150,17 +150,17 @@ def test_every_status(cube, big_box):
         GpnetStatus.FALLEN: [0.0, 0.0, 0.072],          # pads overlap only the cube's top 2 mm: it slips
     }
     result = simulate_gpnet(cube, side_grasps(list(cases.values())))
-    assert [GpnetStatus(int(s)) for s in result.status] == list(cases)
+    assert [GpnetStatus(int(s)) for s in result.outcome] == list(cases)
     assert result.steps[1] == 1  # a collision ends after one step
     assert result.opening[0] == pytest.approx(0.045) and np.isnan(result.opening[2])
-    assert result.counts()["success"] == 1 and len(result.labels()) == 4
+    assert result.counts()["success"] == 1 and len(result.labels) == 4
 
     inside = simulate_gpnet(big_box, side_grasps([[0.0, 0.0, 0.05]]))  # pads inside the box
-    assert inside.status.tolist() == [GpnetStatus.COLLIDE_OBJECT]
+    assert inside.outcome.tolist() == [GpnetStatus.COLLIDE_OBJECT]
 
     # a closing sub-phase that must settle within one step cannot: TIMEOUT
     hurried = simulate_gpnet(cube, side_grasps([[0.0, 0.0, 0.03]]), GpnetProtocolConfig(max_phase_steps=1))
-    assert hurried.status.tolist() == [GpnetStatus.TIMEOUT]
+    assert hurried.outcome.tolist() == [GpnetStatus.TIMEOUT]
 
 
 def test_world_reuse_and_fresh_worlds_agree_exactly(cube):
@@ -169,7 +169,7 @@ def test_world_reuse_and_fresh_worlds_agree_exactly(cube):
     config = GpnetProtocolConfig(deterministic_pairs=True)
     reused = simulate_gpnet(cube, grasps, config)
     fresh = simulate_gpnet(cube, grasps, config.replace(reuse_world=False))
-    np.testing.assert_array_equal(reused.status, fresh.status)
+    np.testing.assert_array_equal(reused.outcome, fresh.outcome)
     np.testing.assert_array_equal(reused.steps, fresh.steps)
     np.testing.assert_array_equal(reused.opening, fresh.opening)
     # order does not matter either: the world carries nothing from one trial to the next
@@ -184,7 +184,7 @@ def test_results_do_not_depend_on_how_grasps_are_split(cube):
     config = GpnetProtocolConfig(trials_per_world=2)
     whole = simulate_gpnet(cube, grasps, config)
     parts = [simulate_gpnet(cube, grasps[i:i + 2], config) for i in (0, 2, 4)]
-    for field in ("status", "steps", "opening"):
+    for field in ("outcome", "steps", "opening"):
         np.testing.assert_array_equal(getattr(whole, field), np.concatenate([getattr(p, field) for p in parts]))
     done = []
     simulate_gpnet(cube, grasps, config, progress=done.append)
@@ -195,7 +195,7 @@ def test_replays_are_identical(cube):
     grasps = side_grasps([[0, 0, 0.03], [0.003, 0.002, 0.05]])
     a = simulate_gpnet(cube, grasps)
     b = simulate_gpnet(cube, grasps)
-    np.testing.assert_array_equal(a.status, b.status)
+    np.testing.assert_array_equal(a.outcome, b.outcome)
     np.testing.assert_array_equal(a.steps, b.steps)
     np.testing.assert_array_equal(a.opening, b.opening)
 

@@ -13,7 +13,8 @@
 4. simulates the best ``--sim-grasps`` of them under the GPNet protocol (and the seed
    protocol with ``--seed-protocol``): ``DIR/simulated.h5`` holds them with their
    ``outcome`` (for ``gpnet view --colour-by outcome``);
-5. prints a table (grasps, seconds to predict, simulated success@10/30/50/100 %) and draws
+5. prints a table (grasps, seconds to predict, simulated success@10/30/50/100 %, top-k
+   sets by the original GPNet simulator's rule, :mod:`gpnet.evaluate.topk`) and draws
    ``DIR/grasps.png`` (``DIR/<id>.png`` each with ``--all``): markers coloured by outcome
    on the mesh and on the observed cloud (saved as ``DIR/<id>_cloud.npy``).
    ``DIR/summary.json`` holds the numbers.
@@ -33,18 +34,6 @@ DEFAULT_COUNT = 7
 DEFAULT_OBJECT = "mug-s0-000"
 
 
-def _success_percent(statuses, success_code: int = 0) -> list[float]:
-    """success@k % (k in :data:`TOP_K`) of ranked outcome codes, the top-k sets taken among
-    the simulated grasps (the rule of :func:`gpnet.evaluate.rule.top_k_counts`)."""
-    import numpy as np
-
-    from gpnet.evaluate.simulation import ObjectOutcomes
-
-    statuses = np.asarray(statuses, dtype=np.int64)
-    outcomes = ObjectOutcomes("demo", statuses, np.full(len(statuses), np.nan), len(statuses))
-    return outcomes.success_percent(TOP_K, success_code).tolist()
-
-
 def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: int, seed: int, view_config,
                 predict_config, sim_grasps: int, seed_protocol: bool, device: str = "cpu") -> dict:
     """One object through the demo (module docstring, steps 1-4); returns its numbers and
@@ -53,7 +42,8 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
 
     from gpnet.errors import InputError
     from gpnet.evaluate.rule import rank_predictions
-    from gpnet.evaluate.simulation import GpnetProtocolSimulator
+    from gpnet.evaluate.simulation import ProtocolSimulator, mesh_targets
+    from gpnet.evaluate.topk import SIM_TOP_K_RULE, success_at_k
     from gpnet.model.inference import predict
     from gpnet.objects import prepare_object
     from gpnet.objects.urdf import write_posed_parts
@@ -79,17 +69,19 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
     outcome = np.zeros(0, np.int64)
     if len(simulated):
         start = time.perf_counter()
-        outcome = GpnetProtocolSimulator(out / "scenes").simulate(object_id, simulated)
+        simulator = ProtocolSimulator(mesh_targets(out / "scenes"), "gpnet")
+        outcome = simulator.simulate(object_id, simulated)
         row["gpnet_sim_s"] = time.perf_counter() - start
-        row["gpnet_success"] = _success_percent(outcome)
+        row["gpnet_success"] = success_at_k(outcome == simulator.success_code, TOP_K, SIM_TOP_K_RULE).tolist()
         if seed_protocol:
-            from gpnet.evaluate.simulation import SeedProtocolSimulator
-            from gpnet.sim import Outcome
+            from gpnet.sim import SimTarget
 
             start = time.perf_counter()
-            seed_outcome = SeedProtocolSimulator(lambda _id: (prepared, pose), seed=seed).simulate(object_id, simulated)
+            simulator = ProtocolSimulator(lambda _id: SimTarget.scene(prepared, pose, object_id), "seed", seed=seed)
+            seed_outcome = simulator.simulate(object_id, simulated)
             row["seed_sim_s"] = time.perf_counter() - start
-            row["seed_success"] = _success_percent(seed_outcome, int(Outcome.SUCCESS))
+            row["seed_success"] = success_at_k(seed_outcome == simulator.success_code, TOP_K,
+                                                   SIM_TOP_K_RULE).tolist()
     return {"row": row, "grasps": grasps, "simulated": simulated, "outcome": outcome, "points": observed.points,
             "mesh": (np.asarray(prepared.mesh.vertices) @ pose[:3, :3].T + pose[:3, 3], np.asarray(prepared.mesh.faces))}
 
@@ -165,7 +157,7 @@ def demo(
 
     from gpnet.errors import InputError
     from gpnet.evaluate.inputs import outcome_names_attrs
-    from gpnet.evaluate.simulation import GPNET_STATUS_NAMES
+    from gpnet.sim import protocol_spec
     from gpnet.grasp import write_grasp_sets
     from gpnet.io import write_json
     from gpnet.model.inference import PredictConfig, load_model
@@ -203,7 +195,7 @@ def demo(
         write_grasp_sets(out / "simulated.h5", simulated,
                          {oid: {"outcome": np.asarray(r["outcome"], np.int64)}
                           for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]},
-                         attrs=outcome_names_attrs(GPNET_STATUS_NAMES))
+                         attrs=outcome_names_attrs(protocol_spec("gpnet").names))
     for r in results:
         oid = r["row"]["object_id"]
         np.save(out / f"{oid}_cloud.npy", r["points"])
@@ -213,7 +205,7 @@ def demo(
 
             if len(r["simulated"]):
                 shown, colours, how = r["simulated"], outcome_colours(r["outcome"]), "simulated outcome"
-                legend = outcome_legend(r["outcome"], GPNET_STATUS_NAMES)
+                legend = outcome_legend(r["outcome"], protocol_spec("gpnet").names)
             else:
                 shown, colours, how = r["grasps"], score_colours(r["grasps"].scores), "score"
                 legend = None

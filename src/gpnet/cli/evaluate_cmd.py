@@ -7,6 +7,13 @@ from typing import List, Optional
 
 import typer
 
+from gpnet.evaluate.topk import TOP_K_RULES
+from gpnet.sim.engines import DEFAULT_ENGINE, ENGINES, PROTOCOLS
+
+_TOP_K_RULE_HELP = (f"How many predictions the top k % is: {', '.join(TOP_K_RULES)} (default: gpnet-rule for "
+                    "rule-based, gpnet-sim for simulated metrics; see gpnet.evaluate.topk).")
+_ENGINE_HELP = f"Physics engine of the simulation: {', '.join(ENGINES)} (mujoco: seed protocol only)."
+
 
 def _progress(total: int, label: str):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -51,13 +58,16 @@ def evaluate(
     ground_truth: Optional[Path] = typer.Option(None, "--ground-truth", help="Ground-truth grasp file (.txt: all positive; .h5: 'success' quality)."),
     rule: bool = typer.Option(False, "--rule", help="Rule-based success/coverage@k% (default when --sim is not given)."),
     sim: bool = typer.Option(False, "--sim", help="Simulation-based success@k%."),
-    protocol: str = typer.Option("gpnet", "--protocol", help="Simulation protocol: gpnet (meshes as they are) or seed."),
+    protocol: str = typer.Option("gpnet", "--protocol", help=f"Simulation protocol: {' or '.join(PROTOCOLS)} "
+                                 "(gpnet takes --objects meshes as they are or --data scenes; seed takes --data)."),
+    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help=_ENGINE_HELP),
     check_contacts: bool = typer.Option(False, "--check-contacts", help="Seed protocol: also fail a grasp whose closed "
                                         "fingers miss its own predicted contacts/width (the annotation check)."),
     centre_threshold: float = typer.Option(0.025, help="Rule match: max centre distance (m)."),
     angle_threshold: float = typer.Option(30.0, help="Rule match: max orientation difference (degrees)."),
     no_symmetry: bool = typer.Option(False, "--no-symmetry", help="Rule match: do not treat the 180° twin as the same grasp."),
     top_k: List[float] = typer.Option([10, 30, 50, 100], "--top-k", help="k levels in percent (repeatable)."),
+    top_k_rule: Optional[str] = typer.Option(None, "--top-k-rule", help=_TOP_K_RULE_HELP),
     max_sim_grasps: int = typer.Option(0, help="Simulate at most this many top-ranked predictions per object (0 = all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here (report.md, CSV, PNG plots)."),
 ) -> None:
@@ -67,13 +77,17 @@ def evaluate(
     from gpnet.evaluate.inputs import load_predictions
     from gpnet.evaluate.report import write_report
     from gpnet.evaluate.rule import evaluate_rule
-    from gpnet.evaluate.simulation import GpnetProtocolSimulator, SeedProtocolSimulator, evaluate_sim, list_mesh_ids
+    from gpnet.evaluate.simulation import ProtocolSimulator, evaluate_sim, list_mesh_ids, mesh_targets
+    from gpnet.sim import protocol_spec
 
     if (data is None) == (objects is None):
         raise InputError("give exactly one of --data DATASET or --objects DIR")
     if not rule and not sim:
         rule = True
     ks = tuple(sorted(top_k))
+    rules = {"top_k_rule": top_k_rule} if top_k_rule else {}
+    sim_config = SimEvalConfig(protocol=protocol, engine=engine, top_k_percent=ks, max_grasps_per_object=max_sim_grasps,
+                               **rules) if sim else None  # a bad --engine/--protocol/--top-k-rule fails first
     preds = load_predictions(predictions)
     object_ids = list_mesh_ids(objects) if objects is not None else None
     inputs = {"predictions": str(predictions), "data" if data else "objects": str(data or objects)}
@@ -84,7 +98,7 @@ def evaluate(
         gt = _ground_truth(data, split, ground_truth, object_ids)
         source = str(objects if objects is not None else data)
         config = RuleConfig(centre_threshold=centre_threshold, angle_threshold_deg=angle_threshold,
-                            symmetric=not no_symmetry, top_k_percent=ks)
+                            symmetric=not no_symmetry, top_k_percent=ks, **rules)
         rule_result = evaluate_rule(preds, gt, config, source=source)
         if ground_truth is not None:
             inputs["ground_truth"] = str(ground_truth)
@@ -94,26 +108,23 @@ def evaluate(
             typer.echo(f"{len(rule_result.missing_predictions)} object(s) without predictions (counted as 0): "
                        + ", ".join(rule_result.missing_predictions[:20]))
     if sim:
-        config = SimEvalConfig(protocol=protocol, top_k_percent=ks, max_grasps_per_object=max_sim_grasps)
-        if protocol == "gpnet":
-            if objects is None:
-                raise InputError("--sim --protocol gpnet needs --objects DIR (the meshes, used as they are)")
-            simulator = GpnetProtocolSimulator(objects)
-            ids = object_ids
+        if objects is not None:
+            if not protocol_spec(protocol).accepts_mesh:
+                raise InputError(f"--sim --protocol {protocol} needs --data DATASET (prepared objects at their scene "
+                                 "poses), not meshes used as they are")
+            targets, ids = mesh_targets(objects), object_ids
         else:
-            if data is None:
-                raise InputError("--sim --protocol seed needs --data DATASET (prepared objects and their scenes)")
             from gpnet.evaluate.inputs import DatasetGroundTruth
 
             dataset = DatasetGroundTruth(data, split)
-            simulator = SeedProtocolSimulator(dataset.seed_target, check_contacts=check_contacts)
-            ids = dataset.object_ids()
+            targets, ids = dataset.sim_target, dataset.object_ids()
+        simulator = ProtocolSimulator(targets, protocol, engine, check_contacts=check_contacts)
         progress, total = _progress(len(ids), "simulating")
         with progress:
             task = progress.add_task("sim", total=total)
-            sim_result = evaluate_sim(preds, ids, simulator, config, progress=lambda _id: progress.advance(task),
+            sim_result = evaluate_sim(preds, ids, simulator, sim_config, progress=lambda _id: progress.advance(task),
                                       source=str(objects if objects is not None else data))
-        _print_means(f"simulated ({protocol} protocol), {len(sim_result.objects)} objects", ks,
+        _print_means(f"simulated ({protocol} protocol, {engine}), {len(sim_result.objects)} objects", ks,
                      {"sim success %": sim_result.mean_success().tolist()})
     if out is not None:
         report = write_report(out, title="gpnet evaluation", rule=rule_result, sim=sim_result, inputs=inputs)
@@ -171,6 +182,7 @@ def benchmark_planners(
     checkpoint: Optional[Path] = typer.Option(None, help="GPNet checkpoint (default: the shipped one)."),
     seed: int = typer.Option(0, help="Root seed of views and planners."),
     sim: bool = typer.Option(False, "--sim", help="Also simulate (gpnet protocol)."),
+    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help=_ENGINE_HELP),
     max_sim_grasps: int = typer.Option(100, help="With --sim: top-ranked grasps simulated per observation."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here."),
     save_predictions: Optional[Path] = typer.Option(None, "--save-predictions",
@@ -183,11 +195,12 @@ def benchmark_planners(
     from gpnet.evaluate.inputs import load_observations
     from gpnet.evaluate.planners import make_planner
     from gpnet.evaluate.report import write_report
-    from gpnet.evaluate.simulation import GpnetProtocolSimulator, list_mesh_ids
+    from gpnet.evaluate.simulation import ProtocolSimulator, list_mesh_ids, mesh_targets
 
     if views < 1:
         raise InputError(f"--views must be >= 1, got {views}")
     config = BenchmarkConfig(planners=tuple(planners), n_grasps=n_grasps, seed=seed)
+    sim_config = SimEvalConfig(engine=engine, max_grasps_per_object=max_sim_grasps)  # bad --engine fails now
     ids = list_mesh_ids(objects)
     if observations is not None:
         obs = load_observations(observations)
@@ -205,12 +218,11 @@ def benchmark_planners(
         raise InputError("no observations to plan on")
     gt = _ground_truth(None, None, ground_truth, sorted({o.object_id for o in obs})) if ground_truth else None
     planner_objs = [make_planner(name, n_grasps, seed, checkpoint) for name in config.planners]
-    simulator = GpnetProtocolSimulator(objects) if sim else None
+    simulator = ProtocolSimulator(mesh_targets(objects), sim_config.protocol, sim_config.engine) if sim else None
     progress, total = _progress(len(obs) * len(planner_objs), "planning")
     with progress:
         task = progress.add_task("plan", total=total)
-        result = run_benchmark(obs, planner_objs, gt, config, simulator,
-                               SimEvalConfig(max_grasps_per_object=max_sim_grasps),
+        result = run_benchmark(obs, planner_objs, gt, config, simulator, sim_config,
                                progress=lambda _p, _o: progress.advance(task))
     _print_benchmark(result)
     if save_predictions is not None:

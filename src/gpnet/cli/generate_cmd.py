@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from gpnet.errors import GpnetError
+from gpnet.sim.engines import ENGINES, PROTOCOLS
 
 dataset_app = typer.Typer(help="Inspect, export and import grasp datasets.", no_args_is_help=True)
 
@@ -22,7 +23,8 @@ def generate(
     views: Optional[int] = typer.Option(None, help="Rendered views per scene."),
     pairs: Optional[int] = typer.Option(None, help="Antipodal contact pairs per scene."),
     pitches: Optional[int] = typer.Option(None, help="Pitches sampled per contact pair."),
-    protocol: Optional[str] = typer.Option(None, help="Physics protocol: seed or gpnet."),
+    protocol: Optional[str] = typer.Option(None, help=f"Physics protocol: {' or '.join(PROTOCOLS)}."),
+    engine: Optional[str] = typer.Option(None, help=f"Physics engine: {', '.join(ENGINES)} (mujoco: seed protocol only)."),
     seed: Optional[int] = typer.Option(None, help="Master seed."),
     jobs: int = typer.Option(1, help="Worker processes (or Ray CPUs)."),
     backend: str = typer.Option("local", help="local (process pool) or ray."),
@@ -41,7 +43,7 @@ def generate(
     except (OSError, ValueError) as exc:
         raise GpnetError(f"cannot use config: {exc}") from None
     changes = {k: v for k, v in {"scenes_per_object": scenes, "views_per_scene": views, "protocol": protocol,
-                                 "seed": seed}.items() if v is not None}
+                                 "engine": engine, "seed": seed}.items() if v is not None}
     sampling = {k: v for k, v in {"n_pairs": pairs, "pitches": pitches}.items() if v is not None}
     if sampling:
         changes["sampling"] = config.sampling.replace(**sampling)

@@ -154,6 +154,8 @@ class DatasetWriter:
         manifest = {
             "schema_version": 1,
             "config_sha256": self.config.sha256(),
+            "protocol": self.config.protocol,
+            "engine": self.config.engine,
             "versions": library_versions(),
             "objects": objects,
             "failed": dict(sorted(self.failures.items())),

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import tempfile
 import time
 from pathlib import Path
 
@@ -49,29 +48,11 @@ class StageTimer:
 
 def _trial_outcomes(prepared, pose: np.ndarray, grasps: Grasps, config: GenerateConfig, gripper, seed: int):
     """Outcome codes ``(M,)`` int8, success ``(M,)`` bool and the protocol's code names."""
-    if config.protocol == "seed":
-        from gpnet.sim import Outcome, simulate_seed
+    from gpnet.sim import SimTarget, simulate
 
-        result = simulate_seed(prepared, pose, grasps, gripper, config.seed_trial, seed=seed)
-        names = {int(o): o.name.lower() for o in Outcome}
-        outcome = np.asarray(result.outcome, dtype=np.int8)
-        return outcome, outcome == int(Outcome.SUCCESS), names
-    from gpnet.sim import GpnetStatus, simulate_gpnet
-
-    with tempfile.TemporaryDirectory(prefix="gpnet-scene-") as tmp:
-        # The GPNet protocol loads a mesh "as is" standing on z = 0: write the posed collision parts.
-        mesh_path = Path(tmp) / f"{prepared.object_id}.obj"
-        _write_posed_parts(prepared.collision_parts, pose, mesh_path)
-        result = simulate_gpnet(mesh_path, grasps, config.gpnet_trial)
-    names = {int(s): s.name.lower() for s in GpnetStatus}
-    outcome = np.asarray(result.status, dtype=np.int8)
-    return outcome, outcome == int(GpnetStatus.SUCCESS), names
-
-
-def _write_posed_parts(parts, pose: np.ndarray, path: Path) -> None:
-    from gpnet.objects.urdf import write_posed_parts
-
-    write_posed_parts(parts, pose, path)
+    result = simulate(SimTarget.scene(prepared, pose), grasps, config.protocol, config.engine,
+                      config.trial_config(), gripper, seed, engine_config=config.engine_config())
+    return np.asarray(result.outcome, dtype=np.int8), result.success, result.names
 
 
 def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | Path,
@@ -159,6 +140,7 @@ def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | 
         config=config.to_dict(),
         config_sha256=config.sha256(),
         protocol=config.protocol,
+        engine=config.engine,
         outcome_names=outcome_names,
         object_attrs={
             "mass": float(prepared.mass), "com": np.asarray(prepared.com, dtype=np.float64),

@@ -40,6 +40,7 @@ class ObjectRecord:
     views: dict[str, np.ndarray]
     image_size: tuple[int, int]  # (width, height) in pixels
     versions: dict[str, str]
+    engine: str = "pybullet"  # the physics engine that ran the protocol (gpnet.sim.ENGINES)
 
     @property
     def num_candidates(self) -> int:
@@ -77,7 +78,7 @@ def _versions() -> dict[str, str]:
     from importlib.metadata import version
 
     return {"gpnet": gpnet.__version__, "numpy": np.__version__, "h5py": h5py.__version__,
-            "trimesh": trimesh.__version__, "pybullet": version("pybullet")}
+            "trimesh": trimesh.__version__, "pybullet": version("pybullet"), "mujoco": version("mujoco")}
 
 
 def library_versions() -> dict[str, str]:
@@ -106,6 +107,7 @@ def write_record(path: str | os.PathLike, record: ObjectRecord, compression: int
             f.attrs["config"] = json.dumps(record.config, sort_keys=True)
             f.attrs["versions"] = json.dumps(record.versions, sort_keys=True)
             f.attrs["protocol"] = record.protocol
+            f.attrs["engine"] = record.engine
             f.attrs["outcome_names"] = json.dumps({str(k): v for k, v in record.outcome_names.items()})
             obj = f.create_group("object", track_order=True)
             for key in OBJECT_ATTRS:
@@ -143,13 +145,19 @@ def _open(path: Path):
     return handle
 
 
+def _engine(f) -> str:
+    """The ``engine`` attribute; files written before it existed were all made with pybullet."""
+    return str(f.attrs.get("engine", "pybullet"))
+
+
 def read_header(path: str | os.PathLike) -> dict[str, Any]:
     """The root attributes of an object file (cheap: no arrays are read)."""
     path = Path(path)
     with _open(path) as f:
         try:
             return {"object_id": str(f.attrs["object_id"]), "seed": int(f.attrs["seed"]),
-                    "config_sha256": str(f.attrs["config_sha256"]), "protocol": str(f.attrs["protocol"])}
+                    "config_sha256": str(f.attrs["config_sha256"]), "protocol": str(f.attrs["protocol"]),
+                    "engine": _engine(f)}
         except KeyError as exc:
             raise DatasetError(f"{path}: missing attribute {exc}") from None
 
@@ -177,6 +185,7 @@ def read_record(path: str | os.PathLike, with_images: bool = True) -> ObjectReco
                 views={k: np.asarray(views[k]) for k in VIEW_KEYS if k not in skip},
                 image_size=(int(views.attrs["width"]), int(views.attrs["height"])),
                 versions=json.loads(f.attrs["versions"]),
+                engine=_engine(f),
             )
         except (KeyError, ValueError, OSError) as exc:
             raise DatasetError(f"{path}: corrupt object file ({exc})") from None

@@ -21,6 +21,8 @@ attrs ``config_sha256``    str                hash of the GenerateConfig that pr
 attrs ``config``           JSON str           that config, resolved
 attrs ``versions``         JSON str           gpnet, numpy, pybullet, trimesh, h5py versions
 attrs ``protocol``         str                ``seed`` or ``gpnet`` (outcome codes below)
+attrs ``engine``           str                physics engine that ran it (``pybullet``,
+                                              ``mujoco``); absent in older files: pybullet
 attrs ``outcome_names``    JSON str           {code: name} of the protocol's outcome codes
 object/ attrs              floats/str         mass (kg), com (3,) (object frame), inertia
                                               (3, 3) (kg m², about com), friction,

@@ -1,5 +1,6 @@
 """Evaluation: rule-based and simulated metrics, planners behind one interface, benchmarks, reports.
 
+* :mod:`gpnet.evaluate.topk`: how many grasps the top k % is (three written rules) and success@k.
 * :mod:`gpnet.evaluate.rule`: success@k % and coverage@k % against ground-truth positives.
 * :mod:`gpnet.evaluate.simulation`: simulated success@k % through a :class:`Simulator`.
 * :mod:`gpnet.evaluate.planners`: ``plan(observation) -> (Grasps, timing)`` for GPNet, a
@@ -25,7 +26,16 @@ from gpnet.evaluate.rule import (
     rank_predictions,
     top_k_counts,
 )
-from gpnet.evaluate.simulation import GpnetProtocolSimulator, SeedProtocolSimulator, SimEvaluation, Simulator, evaluate_sim
+from gpnet.evaluate.simulation import (
+    GpnetProtocolSimulator,
+    ProtocolSimulator,
+    SeedProtocolSimulator,
+    SimEvaluation,
+    Simulator,
+    evaluate_sim,
+    mesh_targets,
+)
+from gpnet.evaluate.topk import TOP_K_RULES, success_at_k
 
 __all__ = [
     "AntipodalPlannerConfig",
@@ -34,6 +44,7 @@ __all__ = [
     "GraspFileGroundTruth",
     "GroundTruthSource",
     "ObjectMatches",
+    "ProtocolSimulator",
     "RandomPlannerConfig",
     "RuleConfig",
     "RuleEvaluation",
@@ -41,9 +52,12 @@ __all__ = [
     "SimEvalConfig",
     "SimEvaluation",
     "Simulator",
+    "TOP_K_RULES",
     "evaluate_rule",
     "evaluate_sim",
     "match_predictions",
+    "mesh_targets",
     "rank_predictions",
+    "success_at_k",
     "top_k_counts",
 ]

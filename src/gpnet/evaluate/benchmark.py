@@ -16,8 +16,9 @@ import numpy as np
 
 from gpnet.evaluate.config import BenchmarkConfig, SimEvalConfig
 from gpnet.evaluate.planners import Observation, Planner
-from gpnet.evaluate.rule import GroundTruthSource, RuleEvaluation, check_known_objects, match_predictions, top_k_counts
+from gpnet.evaluate.rule import GroundTruthSource, RuleEvaluation, check_known_objects, match_predictions
 from gpnet.evaluate.simulation import ObjectOutcomes, SimEvaluation, Simulator, statuses_of
+from gpnet.evaluate.topk import top_k_counts
 from gpnet.grasp import Grasps
 
 
@@ -140,7 +141,7 @@ def _simulate_views(observations: list[Observation], grasps_per_view: list[Grasp
         if config.max_grasps_per_object:
             grasps = grasps[: config.max_grasps_per_object]
         n_ranked = len(grasps)
-        grasps = grasps[: int(top_k_counts(n_ranked, [deepest])[0])]
+        grasps = grasps[: int(top_k_counts(n_ranked, [deepest], config.top_k_rule)[0])]
         statuses = statuses_of(simulator.simulate(obs.object_id, grasps), len(grasps)) if len(grasps) else np.zeros(0, np.int64)
         items.append(ObjectOutcomes(obs.label, statuses, np.asarray(grasps.scores), n_ranked))
     return SimEvaluation(tuple(items), config, dict(simulator.status_names), simulator.success_code)

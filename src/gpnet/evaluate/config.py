@@ -9,6 +9,8 @@ import dataclasses
 import math
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.evaluate.topk import RULE_TOP_K_RULE, SIM_TOP_K_RULE, TOP_K_RULES
+from gpnet.sim.engines import DEFAULT_ENGINE, choice_problem
 
 #: The seed's (and GPNet's public code's) top-k% levels.
 DEFAULT_TOP_K = (10, 30, 50, 100)
@@ -22,6 +24,10 @@ def _check_top_k(owner: str, top_k: tuple) -> None:
     require(list(top_k) == sorted(set(top_k)), owner, f"top_k_percent must be strictly increasing, got {top_k!r}")
 
 
+def _check_top_k_rule(owner: str, rule: str) -> None:
+    require(rule in TOP_K_RULES, owner, f"top_k_rule must be one of {', '.join(TOP_K_RULES)}, got {rule!r}")
+
+
 @dataclasses.dataclass(frozen=True)
 class RuleConfig(StageConfig):
     """Rule-based matching of predictions to ground-truth positives.
@@ -29,8 +35,10 @@ class RuleConfig(StageConfig):
     A prediction matches a positive if their MIDPOINT centres are within
     ``centre_threshold`` (m) and their orientations within ``angle_threshold_deg``
     (symmetry-aware: the gripper's 180° twin about Z counts as the same grasp unless
-    ``symmetric`` is false).  ``chunk_elements`` bounds the size of one block of the
-    prediction × positive distance matrices (memory, not results).
+    ``symmetric`` is false).  ``top_k_rule`` says how many predictions the top k % is
+    (:mod:`gpnet.evaluate.topk`; default GPNet's rule-based evaluation's).
+    ``chunk_elements`` bounds the size of one block of the prediction × positive distance
+    matrices (memory, not results).
     """
 
     centre_threshold: float = 0.025
@@ -38,6 +46,7 @@ class RuleConfig(StageConfig):
     symmetric: bool = True
     top_k_percent: tuple[float, ...] = DEFAULT_TOP_K
     chunk_elements: int = 4_000_000
+    top_k_rule: str = RULE_TOP_K_RULE
 
     def validate(self) -> None:
         require_positive("RuleConfig", centre_threshold=self.centre_threshold,
@@ -45,6 +54,7 @@ class RuleConfig(StageConfig):
         require(self.angle_threshold_deg <= 180, "RuleConfig", "angle_threshold_deg must be <= 180")
         require(isinstance(self.symmetric, bool), "RuleConfig", "symmetric must be true or false")
         _check_top_k("RuleConfig", tuple(self.top_k_percent))
+        _check_top_k_rule("RuleConfig", self.top_k_rule)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,17 +62,23 @@ class SimEvalConfig(StageConfig):
     """Simulation-based success@k%.
 
     ``protocol``: ``gpnet`` (GPNet's public simulator test, meshes used as they are) or
-    ``seed`` (the seed's annotation protocol).  ``max_grasps_per_object`` keeps only that many
-    top-ranked predictions per object *before* the top-k% sets are formed (0 = all); the
-    report states it, since it changes what "100 %" means.
+    ``seed`` (the seed's annotation protocol), run by ``engine`` (:data:`gpnet.sim.ENGINES`).
+    ``max_grasps_per_object`` keeps only that many top-ranked predictions per object
+    *before* the top-k% sets are formed (0 = all); the report states it, since it changes
+    what "100 %" means.  ``top_k_rule`` says how many predictions the top k % is
+    (:mod:`gpnet.evaluate.topk`; default the original GPNet simulator's).
     """
 
     protocol: str = "gpnet"
     top_k_percent: tuple[float, ...] = DEFAULT_TOP_K
     max_grasps_per_object: int = 0
+    engine: str = DEFAULT_ENGINE
+    top_k_rule: str = SIM_TOP_K_RULE
 
     def validate(self) -> None:
-        require(self.protocol in ("gpnet", "seed"), "SimEvalConfig", f"protocol must be 'gpnet' or 'seed', got {self.protocol!r}")
+        problem = choice_problem(self.engine, self.protocol)
+        require(problem is None, "SimEvalConfig", str(problem))
+        _check_top_k_rule("SimEvalConfig", self.top_k_rule)
         require(isinstance(self.max_grasps_per_object, int), "SimEvalConfig", "max_grasps_per_object must be an integer")
         require_non_negative("SimEvalConfig", max_grasps_per_object=self.max_grasps_per_object)
         _check_top_k("SimEvalConfig", tuple(self.top_k_percent))

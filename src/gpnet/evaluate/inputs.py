@@ -170,15 +170,16 @@ class DatasetGroundTruth:
             raise InputError(f"dataset: no ground truth for object {object_id!r}")
         return self._sets[object_id]
 
-    def seed_target(self, object_id: str):
-        """``(prepared_object, scene_pose (4, 4))`` of an evaluated id, for the seed protocol
-        (the prepared object from the dataset's ``prepared/<object_id>/`` folder)."""
+    def sim_target(self, object_id: str):
+        """The :class:`gpnet.sim.SimTarget` of an evaluated id: the prepared object from the
+        dataset's ``prepared/<object_id>/`` folder at the scene's pose (either protocol)."""
         from gpnet.objects.prepare import load_prepared
+        from gpnet.sim import SimTarget
 
         if object_id not in self._scenes:
             raise InputError(f"dataset: no scene for object {object_id!r}")
         name, pose = self._scenes[object_id]
-        return load_prepared(self.root / "prepared" / name), pose
+        return SimTarget.scene(load_prepared(self.root / "prepared" / name), pose, name=object_id)
 
 
 class RestrictedGroundTruth:

@@ -278,7 +278,7 @@ def _rule_section(rule: RuleEvaluation) -> list[str]:
             f"A prediction matches a ground-truth positive if centres are within {cfg.centre_threshold:g} m and "
             f"orientations within {cfg.angle_threshold_deg:g}° ({'symmetry-aware' if cfg.symmetric else 'no symmetry'}). "
             "success@k = share of the top-k % predictions matching a positive; coverage@k = share of positives "
-            "matched by a top-k % prediction; means over objects.", "",
+            f"matched by a top-k % prediction (top-k rule `{cfg.top_k_rule}`); means over objects.", "",
             markdown_table(headers, mean), "",
             *_listed("Objects without predictions", rule.missing_predictions, "counted as 0"),
             *_listed("Objects without positives", rule.without_positives, "coverage undefined, left out of its mean"),
@@ -290,8 +290,8 @@ def _sim_section(sim: SimEvaluation) -> list[str]:
     cut = sim.config.max_grasps_per_object
     note = f" Only the top {cut} predictions per object were ranked and simulated." if cut else ""
     return [f"## Simulation-based evaluation ({sim.config.protocol} protocol)", "",
-            "sim success@k = share of the top-k % predictions whose simulated outcome is success; "
-            f"means over objects.{note}", "",
+            f"Engine `{sim.config.engine}`. sim success@k = share of the top-k % predictions whose simulated outcome "
+            f"is success (top-k rule `{sim.config.top_k_rule}`); means over objects.{note}", "",
             markdown_table(headers, mean), "",
             *_listed("Objects without predictions", sim.missing_predictions, "counted as 0"),
             "### Per object", "", markdown_table(headers, rows), ""]

@@ -6,7 +6,9 @@ orientations within ``RuleConfig.angle_threshold_deg`` (symmetry-aware,
 :func:`gpnet.grasp.rotation_distance`, evaluated only for pairs whose centres are close).
 
 For one object with ``N`` predictions ranked best first and ``M`` positives, the top k %
-are the first ``n_k = ceil(k / 100 · N)`` predictions and
+are the first ``n_k`` predictions, ``n_k`` by ``RuleConfig.top_k_rule`` (default
+``gpnet-rule``, GPNet's rule-based evaluation: ``int(k / 100 · N)``, at least 1; the rules
+are written once, in :mod:`gpnet.evaluate.topk`), and
 
 * success@k = share of the top-k % predictions that match some positive;
 * coverage@k = share of the positives matched by some top-k % prediction.
@@ -33,6 +35,7 @@ import numpy as np
 from gpnet.errors import FileFormatError, InputError
 from gpnet.evaluate.config import RuleConfig
 from gpnet.evaluate.inputs import read_quality
+from gpnet.evaluate.topk import RULE_TOP_K_RULE, success_at_k, top_k_counts  # noqa: F401 (re-exported)
 from gpnet.grasp import Grasps, pairwise_centre_distance, read_grasp_sets, rotation_distance
 
 
@@ -95,14 +98,6 @@ def rank_predictions(grasps: Grasps) -> Grasps:
     return grasps
 
 
-def top_k_counts(n: int, top_k_percent: Sequence[float]) -> np.ndarray:
-    """``ceil(k / 100 · n)`` for each k (int64); at least 1 when ``n > 0``."""
-    k = np.asarray(top_k_percent, dtype=np.float64)
-    # the epsilon keeps e.g. 30 % of 10 at exactly 3 despite float rounding
-    counts = np.ceil(k / 100.0 * n - 1e-9).astype(np.int64)
-    return np.clip(counts, 1 if n > 0 else 0, n)
-
-
 @dataclasses.dataclass(frozen=True)
 class ObjectMatches:
     """Everything the rule metrics need for one object (or one view of it).
@@ -128,17 +123,15 @@ class ObjectMatches:
     def n_positives(self) -> int:
         return int(self.first_match_rank.shape[0])
 
-    def success_percent(self, top_k_percent: Sequence[float]) -> np.ndarray:
-        """``(K,)`` success@k in %; 0 where there are no predictions."""
-        counts = top_k_counts(self.n_predictions, top_k_percent)
+    def success_percent(self, top_k_percent: Sequence[float], rule: str = RULE_TOP_K_RULE) -> np.ndarray:
+        """``(K,)`` success@k in % (top-k sets by ``rule``); 0 where there are no predictions."""
         if self.n_predictions == 0:
-            return np.zeros(len(counts))
-        hits = np.concatenate([[0], np.cumsum(self.prediction_matched)])
-        return 100.0 * hits[counts] / counts
+            return np.zeros(len(top_k_percent))
+        return success_at_k(self.prediction_matched, top_k_percent, rule)
 
-    def coverage_percent(self, top_k_percent: Sequence[float]) -> np.ndarray:
-        """``(K,)`` coverage@k in %; NaN where there are no positives."""
-        counts = top_k_counts(self.n_predictions, top_k_percent)
+    def coverage_percent(self, top_k_percent: Sequence[float], rule: str = RULE_TOP_K_RULE) -> np.ndarray:
+        """``(K,)`` coverage@k in % (top-k sets by ``rule``); NaN where there are no positives."""
+        counts = top_k_counts(self.n_predictions, top_k_percent, rule)
         if self.n_positives == 0:
             return np.full(len(counts), np.nan)
         return 100.0 * (self.first_match_rank[None, :] < counts[:, None]).mean(axis=1)
@@ -195,20 +188,20 @@ class RuleEvaluation:
         """One row per item: ids, counts, ``success`` and ``coverage`` (% per k)."""
         ks = tuple(self.config.top_k_percent if top_k_percent is None else top_k_percent)
         return [{"object_id": o.object_id, "label": o.label, "n_predictions": o.n_predictions,
-                 "n_positives": o.n_positives, "success": o.success_percent(ks).tolist(),
-                 "coverage": o.coverage_percent(ks).tolist()} for o in self.objects]
+                 "n_positives": o.n_positives, "success": o.success_percent(ks, self.config.top_k_rule).tolist(),
+                 "coverage": o.coverage_percent(ks, self.config.top_k_rule).tolist()} for o in self.objects]
 
     def mean_success(self, top_k_percent: Sequence[float] | None = None) -> np.ndarray:
         """``(K,)`` mean success@k % over all items (no-prediction items count as 0)."""
         ks = tuple(self.config.top_k_percent if top_k_percent is None else top_k_percent)
         if not self.objects:
             return np.full(len(ks), np.nan)
-        return np.mean([o.success_percent(ks) for o in self.objects], axis=0)
+        return np.mean([o.success_percent(ks, self.config.top_k_rule) for o in self.objects], axis=0)
 
     def mean_coverage(self, top_k_percent: Sequence[float] | None = None) -> np.ndarray:
         """``(K,)`` mean coverage@k % over items that have positives."""
         ks = tuple(self.config.top_k_percent if top_k_percent is None else top_k_percent)
-        rows = [o.coverage_percent(ks) for o in self.objects if o.n_positives]
+        rows = [o.coverage_percent(ks, self.config.top_k_rule) for o in self.objects if o.n_positives]
         return np.mean(rows, axis=0) if rows else np.full(len(ks), np.nan)
 
     def summary(self) -> dict:

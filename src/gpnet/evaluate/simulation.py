@@ -1,12 +1,16 @@
 """Simulation-based evaluation: success@k % of ranked predictions executed in a simulator.
 
 The simulator is reached through the thin :class:`Simulator` protocol, so the metric is
-tested with fakes and any protocol plugs in.  Two adapters call :mod:`gpnet.sim`:
-:class:`GpnetProtocolSimulator` (GPNet's public test, meshes used as they are) and
-:class:`SeedProtocolSimulator` (the seed's annotation protocol on prepared objects).
+tested with fakes and anything that returns outcome codes plugs in.
+:class:`ProtocolSimulator` runs any protocol on any engine through the one simulation
+interface, :func:`gpnet.sim.simulate`, on targets an object id names: meshes used as they
+are (:func:`mesh_targets`, GPNet protocol) or a dataset's prepared objects at their scene
+poses (:meth:`gpnet.evaluate.inputs.DatasetGroundTruth.sim_target`, either protocol).
 
-success@k = share of the top ``ceil(k / 100 · N)`` predictions whose status is the
-simulator's success code.  Objects without predictions score 0 and are listed.
+success@k = share of the top-k % predictions whose outcome is the protocol's success code,
+the top-k % sets by ``SimEvalConfig.top_k_rule`` (default ``gpnet-sim``, the original GPNet
+simulator's; see :mod:`gpnet.evaluate.topk`).  Objects without predictions score 0 and
+are listed.
 """
 
 from __future__ import annotations
@@ -20,12 +24,10 @@ import numpy as np
 
 from gpnet.errors import GpnetError, InputError
 from gpnet.evaluate.config import SimEvalConfig
-from gpnet.evaluate.rule import check_known_objects, rank_predictions, top_k_counts
+from gpnet.evaluate.rule import check_known_objects, rank_predictions
+from gpnet.evaluate.topk import SIM_TOP_K_RULE, success_at_k, top_k_counts
 from gpnet.grasp import Grasps
-
-#: Status codes of GPNet's public simulator (see ``shared/reference/README.md``).
-GPNET_STATUS_NAMES = {0: "success", 1: "collide_ground", 2: "collide_object", 3: "untouched",
-                      4: "incorrect_contact", 5: "fallen", 6: "timeout"}
+from gpnet.sim.engines import DEFAULT_ENGINE, SimTarget, check_choice, protocol_spec, simulate
 
 #: File extensions tried, in order, for ``<objects_dir>/<object_id>.<ext>``.
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb")
@@ -64,81 +66,65 @@ def list_mesh_ids(objects_dir: str | os.PathLike) -> list[str]:
     return ids
 
 
-class GpnetProtocolSimulator:
-    """GPNet's public simulator test via ``gpnet.sim.simulate_gpnet(mesh_path, grasps, config)``.
+def mesh_targets(objects_dir: str | os.PathLike) -> Callable[[str], SimTarget]:
+    """``target_of(object_id)``: the mesh ``<objects_dir>/<object_id>.<ext>`` used as it is."""
+    folder = Path(objects_dir)
 
-    ``simulate_fn`` replaces that function (tests, other back ends).
+    def target_of(object_id: str) -> SimTarget:
+        return SimTarget.from_mesh(find_mesh(folder, object_id), object_id)
+
+    return target_of
+
+
+class ProtocolSimulator:
+    """A :class:`Simulator` running ``protocol`` on ``engine`` through :func:`gpnet.sim.simulate`.
+
+    Args:
+        target_of: ``target_of(object_id) -> SimTarget`` for every evaluated id.
+        protocol, engine, config, gripper, seed: as for :func:`gpnet.sim.simulate`.
+        check_contacts: a planner's grasp is judged by what the gripper does (approach,
+            close, lift and shake).  The seed protocol's annotation-time comparison of the
+            closed fingers with the candidate's own contacts and width
+            (``CONTACT_MISMATCH``) is a check of an analytic label, not of a grasp, so it
+            is skipped (:func:`without_contacts`) unless ``check_contacts`` is set (the
+            GPNet protocol never looks at contacts).
     """
 
-    status_names = GPNET_STATUS_NAMES
-    success_code = 0
-
-    def __init__(self, objects_dir: str | os.PathLike, config: Any = None,
-                 simulate_fn: Callable[..., Any] | None = None):
-        self.objects_dir = Path(objects_dir)
-        self.config = config
-        self._simulate = simulate_fn
-
-    def simulate(self, object_id: str, grasps: Grasps) -> np.ndarray:
-        fn = self._simulate
-        if fn is None:
-            try:
-                from gpnet.sim import simulate_gpnet as fn  # heavy (pybullet): import on use
-            except ImportError as exc:
-                raise GpnetError(f"the GPNet-protocol simulator is not available ({exc})") from None
-        mesh = find_mesh(self.objects_dir, object_id)
-        result = fn(mesh, grasps, self.config) if self.config is not None else fn(mesh, grasps)
-        return statuses_of(result, len(grasps))
-
-
-class SeedProtocolSimulator:
-    """The seed protocol via ``gpnet.sim.simulate_seed(prepared, scene_pose, grasps, gripper,
-    config, seed)``.
-
-    ``load_target(object_id) -> (prepared_object, scene_pose (4, 4))`` gives what the trial
-    needs for an evaluated id (e.g. :meth:`gpnet.evaluate.inputs.DatasetGroundTruth.seed_target`);
-    outcome names come from :class:`gpnet.sim.outcomes.Outcome`.
-
-    A planner's grasp is judged by what the gripper does: approach, close, lift and shake.
-    The seed protocol's annotation-time comparison of the closed fingers with the
-    candidate's own contacts and width (``CONTACT_MISMATCH``) is a check of an analytic
-    label, not of a grasp, so it is skipped (:func:`without_contacts`) unless
-    ``check_contacts`` is set.
-    """
-
-    success_code = 0
-
-    def __init__(self, load_target: Callable[[str], tuple[Any, np.ndarray]], config: Any = None,
-                 gripper: Any = None, seed: int = 0, simulate_fn: Callable[..., Any] | None = None,
-                 status_names: dict[int, str] | None = None, check_contacts: bool = False):
-        self._load = load_target
+    def __init__(self, target_of: Callable[[str], SimTarget], protocol: str = "gpnet", engine: str = DEFAULT_ENGINE,
+                 config: Any = None, gripper: Any = None, seed: int = 0, check_contacts: bool = False):
+        check_choice(engine, protocol)
+        spec = protocol_spec(protocol)
+        self.target_of = target_of
+        self.protocol, self.engine = protocol, engine
+        self.config, self.gripper, self.seed = config, gripper, seed
         self.check_contacts = check_contacts
-        self.config = config
-        self.gripper = gripper
-        self.seed = seed
-        self._simulate = simulate_fn
-        if status_names is None:
-            from gpnet.sim.outcomes import Outcome
-
-            status_names = {int(o): o.label for o in Outcome}
-        self.status_names = status_names
+        self.status_names = spec.names
+        self.success_code = spec.success_code
 
     def simulate(self, object_id: str, grasps: Grasps) -> np.ndarray:
-        fn = self._simulate
-        if fn is None:
-            try:
-                from gpnet.sim import simulate_seed as fn
-            except ImportError as exc:
-                raise GpnetError(f"the seed-protocol simulator is not available ({exc})") from None
-        gripper = self.gripper
-        if gripper is None:
-            from gpnet.gripper import load_gripper
-
-            gripper = load_gripper()
-        prepared, pose = self._load(object_id)
+        target = self.target_of(object_id)
         if not self.check_contacts:
             grasps = without_contacts(grasps)
-        return statuses_of(fn(prepared, pose, grasps, gripper, self.config, self.seed), len(grasps))
+        result = simulate(target, grasps, self.protocol, self.engine, self.config, self.gripper, self.seed)
+        return np.asarray(result.outcome, dtype=np.int64)
+
+
+class GpnetProtocolSimulator(ProtocolSimulator):
+    """GPNet's public simulator test on the meshes ``<objects_dir>/<object_id>.<ext>`` used as they are."""
+
+    def __init__(self, objects_dir: str | os.PathLike, config: Any = None, engine: str = DEFAULT_ENGINE):
+        super().__init__(mesh_targets(objects_dir), "gpnet", engine, config)
+        self.objects_dir = Path(objects_dir)
+
+
+class SeedProtocolSimulator(ProtocolSimulator):
+    """The seed protocol on ``load_target(object_id) -> (prepared_object, scene_pose (4, 4))``
+    (e.g. a dataset's scenes); see :class:`ProtocolSimulator` for ``check_contacts``."""
+
+    def __init__(self, load_target: Callable[[str], tuple[Any, np.ndarray]], config: Any = None,
+                 gripper: Any = None, seed: int = 0, check_contacts: bool = False, engine: str = DEFAULT_ENGINE):
+        super().__init__(lambda object_id: SimTarget.scene(*load_target(object_id), name=object_id), "seed", engine,
+                         config, gripper, seed, check_contacts)
 
 
 def without_contacts(grasps: Grasps) -> Grasps:
@@ -149,11 +135,9 @@ def without_contacts(grasps: Grasps) -> Grasps:
 
 
 def statuses_of(result: Any, n: int) -> np.ndarray:
-    """Status codes from what a simulator returns: codes, or results with ``.status``
-    (:class:`gpnet.sim.GpnetTrialResults`) or ``.outcome`` (:class:`gpnet.sim.TrialResults`)."""
-    codes = getattr(result, "status", None)
-    codes = getattr(result, "outcome", result) if codes is None else codes
-    codes = np.asarray(codes).reshape(-1).astype(np.int64)
+    """``(n,)`` int64 status codes from what a simulator returns: codes, or a
+    :class:`gpnet.sim.TrialResults` (its ``outcome``)."""
+    codes = np.asarray(getattr(result, "outcome", result)).reshape(-1).astype(np.int64)
     if codes.shape != (n,):
         raise GpnetError(f"simulator returned {codes.shape[0]} statuses for {n} grasps")
     return codes
@@ -180,14 +164,15 @@ class ObjectOutcomes:
     def n_predictions(self) -> int:
         return int(self.statuses.shape[0])
 
-    def success_percent(self, top_k_percent: Sequence[float], success_code: int = 0) -> np.ndarray:
-        counts = top_k_counts(self.n_ranked, top_k_percent)
+    def success_percent(self, top_k_percent: Sequence[float], success_code: int = 0,
+                        rule: str = SIM_TOP_K_RULE) -> np.ndarray:
+        """``(K,)`` success@k in % (top-k sets of the ``n_ranked`` by ``rule``); 0 without predictions."""
         if self.n_ranked == 0:
-            return np.zeros(len(counts))
+            return np.zeros(len(top_k_percent))
+        counts = top_k_counts(self.n_ranked, top_k_percent, rule)
         if counts.max() > self.n_predictions:
             raise InputError(f"{self.object_id}: top-k sets need {counts.max()} simulated grasps, have {self.n_predictions}")
-        hits = np.concatenate([[0], np.cumsum(self.statuses == success_code)])
-        return 100.0 * hits[counts] / counts
+        return success_at_k(self.statuses == success_code, top_k_percent, rule, n=self.n_ranked)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,14 +191,14 @@ class SimEvaluation:
     def per_object(self) -> list[dict]:
         ks = self.config.top_k_percent
         return [{"object_id": o.object_id, "n_predictions": o.n_ranked, "n_simulated": o.n_predictions,
-                 "success": o.success_percent(ks, self.success_code).tolist(),
+                 "success": o.success_percent(ks, self.success_code, self.config.top_k_rule).tolist(),
                  "outcomes": self._counts(o.statuses)} for o in self.objects]
 
     def mean_success(self, top_k_percent: Sequence[float] | None = None) -> np.ndarray:
         ks = tuple(self.config.top_k_percent if top_k_percent is None else top_k_percent)
         if not self.objects:
             return np.full(len(ks), np.nan)
-        return np.mean([o.success_percent(ks, self.success_code) for o in self.objects], axis=0)
+        return np.mean([o.success_percent(ks, self.success_code, self.config.top_k_rule) for o in self.objects], axis=0)
 
     def outcome_counts(self) -> dict[str, int]:
         """Trials per status name over every simulated grasp (all names, zeros included)."""
@@ -237,7 +222,8 @@ class SimEvaluation:
         return scores[keep], success[keep]
 
     def summary(self) -> dict:
-        return {"protocol": self.config.protocol, "top_k_percent": list(self.config.top_k_percent),
+        return {"protocol": self.config.protocol, "engine": self.config.engine,
+                "top_k_percent": list(self.config.top_k_percent),
                 "success": [float(v) for v in self.mean_success()], "n_objects": len(self.objects),
                 "missing_predictions": self.missing_predictions, "outcomes": self.outcome_counts(),
                 "config": self.config.to_dict()}
@@ -259,7 +245,7 @@ def evaluate_sim(predictions: dict[str, Grasps], object_ids: Sequence[str], simu
         if config.max_grasps_per_object:
             ranked = ranked[: config.max_grasps_per_object]
         n_ranked = len(ranked)
-        ranked = ranked[: int(top_k_counts(n_ranked, [deepest])[0])]
+        ranked = ranked[: int(top_k_counts(n_ranked, [deepest], config.top_k_rule)[0])]
         statuses = statuses_of(simulator.simulate(object_id, ranked), len(ranked)) if len(ranked) else np.zeros(0, np.int64)
         items.append(ObjectOutcomes(object_id, statuses, np.asarray(ranked.scores), n_ranked))
         if progress is not None:

@@ -99,6 +99,7 @@ from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
 from gpnet.grasp import CentreConvention, Grasps
 from gpnet.sim.gpnet_object import GPNET_MASS_PER_VOLUME, GpnetObject, load_gpnet_object, write_gpnet_object_urdf
+from gpnet.sim.outcomes import TrialResults
 from gpnet.sim.world import direct_client, import_pybullet, raw_call
 
 #: The original simulator's gripper body (URDF), shipped as package data.
@@ -206,53 +207,6 @@ class GpnetProtocolConfig(StageConfig):
         return [v for v in values if 0 < v < self.max_opening]
 
 
-@dataclasses.dataclass(frozen=True)
-class GpnetTrialResults:
-    """Per-grasp results of :func:`simulate_gpnet`, in the order of the grasps.
-
-    Attributes:
-        status: ``(N,)`` int8 :class:`GpnetStatus` codes.
-        steps: ``(N,)`` int32 physics steps simulated.
-        opening: ``(N,)`` float64 opening (m) at which closing stopped; NaN when it did not.
-    """
-
-    status: np.ndarray
-    steps: np.ndarray
-    opening: np.ndarray
-
-    def __post_init__(self) -> None:
-        status = np.asarray(self.status, dtype=np.int8).reshape(-1)
-        n = status.shape[0]
-        steps = np.asarray(self.steps, dtype=np.int32).reshape(-1)
-        opening = np.asarray(self.opening, dtype=np.float64).reshape(-1)
-        if steps.shape != (n,) or opening.shape != (n,):
-            raise InputError(f"GpnetTrialResults: columns must all have shape ({n},)")
-        for name, value in (("status", status), ("steps", steps), ("opening", opening)):
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def concatenate(cls, items: list["GpnetTrialResults"]) -> "GpnetTrialResults":
-        if not items:
-            return cls(np.zeros(0, np.int8), np.zeros(0, np.int32), np.zeros(0))
-        return cls(*(np.concatenate([getattr(r, f) for r in items]) for f in ("status", "steps", "opening")))
-
-    def __len__(self) -> int:
-        return int(self.status.shape[0])
-
-    @property
-    def success(self) -> np.ndarray:
-        """``(N,)`` bool."""
-        return self.status == int(GpnetStatus.SUCCESS)
-
-    def labels(self) -> list[str]:
-        return [GpnetStatus(int(s)).label for s in self.status]
-
-    def counts(self) -> dict[str, int]:
-        """``{label: count}`` for every status code."""
-        return {s.label: int(np.sum(self.status == int(s))) for s in GpnetStatus}
-
-
 def _squared_change(a: tuple[float, ...], b: tuple[float, ...]) -> float:
     """Squared Euclidean distance of two equal-length float tuples."""
     return sum((x - y) * (x - y) for x, y in zip(a, b))
@@ -316,19 +270,23 @@ class GpnetWorld:
                 "rollingFriction": c.rolling_friction}
 
     # ----------------------------------------------------------------- trials
-    def run(self, grasps: Grasps, progress: Callable[[int], None] | None = None) -> GpnetTrialResults:
-        """Test every grasp; ``progress(k)`` is called after each trial with ``k`` done."""
+    def run(self, grasps: Grasps, progress: Callable[[int], None] | None = None) -> TrialResults:
+        """Test every grasp; ``progress(k)`` is called after each trial with ``k`` done.
+
+        Returns ``TrialResults(protocol="gpnet")``: :class:`GpnetStatus` codes, steps, the
+        opening at which closing stopped (NaN where it did not); contacts and slip NaN.
+        """
         positions = grasps.centres_in(CentreConvention.SIMULATOR)
         quaternions = grasps.quaternions[:, [1, 2, 3, 0]]  # pybullet order (x, y, z, w)
         n = len(grasps)
         status = np.zeros(n, np.int8)
-        steps = np.zeros(n, np.int32)
+        steps = np.zeros(n, np.int64)
         opening = np.full(n, np.nan)
         for k in range(n):
             status[k], steps[k], opening[k] = self.trial(positions[k].tolist(), quaternions[k].tolist())
             if progress is not None:
                 progress(k + 1)
-        return GpnetTrialResults(status, steps, opening)
+        return TrialResults.unmeasured(status, steps, opening, protocol="gpnet")
 
     def trial(self, position: list[float], quaternion_xyzw: list[float]) -> tuple[int, int, float]:
         """One trial at a gripper pose: ``(status, steps, opening)`` (opening NaN if not closed)."""
@@ -476,7 +434,7 @@ class GpnetWorld:
 
 def simulate_gpnet(mesh_path: str | os.PathLike, grasps: Grasps, config: GpnetProtocolConfig | None = None,
                    progress: Callable[[int], None] | None = None,
-                   gpnet_object: GpnetObject | None = None) -> GpnetTrialResults:
+                   gpnet_object: GpnetObject | None = None) -> TrialResults:
     """Run GPNet's simulator test for every grasp on one object.
 
     Grasps ``k · trials_per_world …`` share a world (or each gets a fresh one when
@@ -491,7 +449,9 @@ def simulate_gpnet(mesh_path: str | os.PathLike, grasps: Grasps, config: GpnetPr
         progress: called with the number of trials done after each one.
         gpnet_object: the mesh's :class:`GpnetObject` if already computed.
     Returns:
-        :class:`GpnetTrialResults` in the order of ``grasps``.
+        ``TrialResults(protocol="gpnet")`` in the order of ``grasps``: :class:`GpnetStatus`
+        codes, steps, the opening (m) at which closing stopped (NaN where it did not);
+        contacts and slip NaN (the original measures neither).
     Raises:
         MeshError: the mesh is missing or unusable.
     """
@@ -510,4 +470,4 @@ def simulate_gpnet(mesh_path: str | os.PathLike, grasps: Grasps, config: GpnetPr
                     progress(offset + k)
 
             results.append(world.run(grasps[start:start + run], tick))
-    return GpnetTrialResults.concatenate(results)
+    return TrialResults.concatenate(results, protocol="gpnet")

@@ -283,7 +283,7 @@ class SeedTrialRunner:
             record = {"contacts": contacts[i], "opening": np.nan, "slip": np.nan, "steps": 0}
             outcome[i] = self._trial(poses[i], grasps.contacts[i], float(grasps.widths[i]), record)
             opening[i], slip[i], steps[i] = record["opening"], record["slip"], record["steps"]
-        return TrialResults(outcome, contacts, opening, slip, steps)
+        return TrialResults(outcome, contacts, opening, slip, steps, protocol="seed")
 
     # ----------------------------------------------------------------- one trial
     def _trial(self, pose: np.ndarray, candidate: np.ndarray, width: float, record: dict) -> Outcome:
