@@ -164,6 +164,7 @@ def summarise(rows: list[dict], outcome_enum) -> dict:
     cpu = {e: sum(r[e]["cpu_s"] for r in rows) for e in ("pybullet", "mujoco")}
     print(f"physics steps: pybullet {steps['pybullet']} ({cpu['pybullet']:.1f} CPU-s), mujoco {steps['mujoco']} "
           f"({cpu['mujoco']:.1f} CPU-s)")
+    summary["per_object"] = rows
     summary["confusion"] = table.tolist()
     summary["differences"] = {f"{x}->{y}": n for (x, y), n in pairs.most_common()}
     return summary

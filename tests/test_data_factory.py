@@ -186,3 +186,55 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys, meshes):
     assert "bad" in err
     assert (tmp_path / "o3" / "objects" / "can.h5").is_file()  # the batch went on
     assert not (tmp_path / "o3" / "objects" / "bad.h5").exists()
+
+
+# ------------------------------------------------------------------ the MuJoCo engine in the factory
+@pytest.fixture(scope="module")
+def mujoco_reference(meshes, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("mjref") / "ds"
+    manifest = generate_dataset([meshes], out, tiny_config(engine="mujoco"))
+    assert manifest["totals"]["objects"] == 3 and not manifest["failed"]
+    return out
+
+
+def test_mujoco_engine_is_recorded_and_deterministic_across_jobs(meshes, mujoco_reference, reference, tmp_path):
+    manifest = json.loads((mujoco_reference / "manifest.json").read_text())
+    assert manifest["engine"] == "mujoco" and json.loads((reference / "manifest.json").read_text())["engine"] == "pybullet"
+    rec = read_record(mujoco_reference / "objects" / "can-s0-000.h5")
+    assert rec.engine == "mujoco" and rec.config["engine"] == "mujoco" and rec.versions["mujoco"]
+    assert rec.num_candidates > 0 and rec.candidates["success"].any()
+    generate_dataset([meshes], tmp_path / "jobs2", tiny_config(engine="mujoco"), ExecutionOptions(jobs=2))
+    assert object_bytes(tmp_path / "jobs2") == object_bytes(mujoco_reference)
+    assert manifest_content(tmp_path / "jobs2") == manifest_content(mujoco_reference)
+    assert object_bytes(mujoco_reference) != object_bytes(reference)  # another engine: other labels
+
+
+def test_resume_after_sigkill_with_the_mujoco_engine(meshes, mujoco_reference, tmp_path):
+    """Killed once right after its first object is written and once early in a run (the
+    progress signal is the objects folder), the run ends with an uninterrupted run's bytes."""
+    out = tmp_path / "killed"
+    config_file = tmp_path / "config.json"
+    config_file.write_text(tiny_config(engine="mujoco").to_json())
+    command = [sys.executable, "-m", "gpnet.cli.main", "generate", "--objects", str(meshes), "--out", str(out),
+               "--config", str(config_file)]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+
+    def written() -> int:
+        return len(list((out / "objects").glob("*.h5"))) if (out / "objects").is_dir() else 0
+
+    kills = 0
+    for wanted in (1, 2):  # kill as soon as `wanted` objects are on disk
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        deadline = time.monotonic() + 240
+        while proc.poll() is None and written() < wanted and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait()
+    assert kills >= 1 and 1 <= written() < 3
+    final = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert final.returncode == 0, final.stderr
+    assert object_bytes(out) == object_bytes(mujoco_reference)
+    assert manifest_content(out) == manifest_content(mujoco_reference)
+    assert [p for p in out.rglob("*") if ".tmp" in p.name] == []

@@ -365,3 +365,33 @@ def test_generate_config_engine_default_and_validation():
         GenerateConfig(engine="odes")
     with pytest.raises(ConfigError, match="GenerateConfig: the mujoco engine does not run the gpnet protocol"):
         GenerateConfig(engine="mujoco", protocol="gpnet")
+
+
+def test_evaluation_and_the_planner_benchmark_go_through_the_registry(box, monkeypatch):
+    """``gpnet evaluate --sim`` and ``benchmark-planners`` simulate through ProtocolSimulator,
+    which calls the registered engine function of the chosen (engine, protocol)."""
+    from gpnet.evaluate.simulation import ProtocolSimulator
+
+    fake = Recorder("seed", code=int(Outcome.DROPPED))
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("mujoco", "seed"), fake)
+    simulator = ProtocolSimulator(lambda _id: SimTarget.scene(box, standing_pose(box), "box"), "seed", "mujoco")
+    codes = simulator.simulate("box", top_grasps([0.0, 0.01]))
+    assert codes.tolist() == [int(Outcome.DROPPED)] * 2 and len(fake.calls) == 1
+    assert simulator.status_names == protocol_spec("seed").names and simulator.success_code == 0
+
+
+def test_engine_config_reaches_the_engine_and_is_checked(box, monkeypatch):
+    from gpnet.sim.mjcf import MujocoModelConfig
+
+    fake = Recorder("seed")
+    monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("mujoco", "seed"), fake)
+    chosen = MujocoModelConfig(condim=6)
+    simulate(SimTarget.scene(box, standing_pose(box)), top_grasps([0.0]), "seed", "mujoco", engine_config=chosen)
+    assert fake.calls[-1][1] == {"engine_config": chosen}
+    simulate(SimTarget.scene(box, standing_pose(box)), top_grasps([0.0]), "seed", "mujoco")
+    assert fake.calls[-1][1] == {}  # the engine's defaults
+    with pytest.raises(ConfigError, match="takes no engine config"):
+        simulate(SimTarget.scene(box, standing_pose(box)), top_grasps([0.0]), "seed", "pybullet", engine_config=chosen)
+    with pytest.raises(ConfigError, match="takes a MujocoModelConfig"):
+        simulate(SimTarget.scene(box, standing_pose(box)), top_grasps([0.0]), "seed", "mujoco",
+                 engine_config=SeedTrialConfig())

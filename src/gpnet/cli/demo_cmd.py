@@ -28,6 +28,8 @@ from typing import Optional
 
 import typer
 
+from gpnet.sim.engines import DEFAULT_ENGINE, ENGINES
+
 TOP_K = (10, 30, 50, 100)
 #: Bundled objects written by default: one of each synthetic category.
 DEFAULT_COUNT = 7
@@ -35,7 +37,8 @@ DEFAULT_OBJECT = "mug-s0-000"
 
 
 def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: int, seed: int, view_config,
-                predict_config, sim_grasps: int, seed_protocol: bool, device: str = "cpu") -> dict:
+                predict_config, sim_grasps: int, seed_protocol: bool, device: str = "cpu",
+                engine: str = DEFAULT_ENGINE) -> dict:
     """One object through the demo (module docstring, steps 1-4); returns its numbers and
     ``grasps``/``points``/``outcome`` arrays for the caller to write."""
     import numpy as np
@@ -77,7 +80,8 @@ def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: i
             from gpnet.sim import SimTarget
 
             start = time.perf_counter()
-            simulator = ProtocolSimulator(lambda _id: SimTarget.scene(prepared, pose, object_id), "seed", seed=seed)
+            simulator = ProtocolSimulator(lambda _id: SimTarget.scene(prepared, pose, object_id), "seed", engine=engine,
+                                          seed=seed)
             seed_outcome = simulator.simulate(object_id, simulated)
             row["seed_sim_s"] = time.perf_counter() - start
             row["seed_success"] = success_at_k(seed_outcome == simulator.success_code, TOP_K,
@@ -144,6 +148,8 @@ def demo(
     sim_grasps: int = typer.Option(100, "--sim-grasps", min=0, help="Best-ranked grasps simulated (0: no simulation)."),
     seed_protocol: bool = typer.Option(False, "--seed-protocol/--no-seed-protocol",
                                        help="Also simulate them under the seed's protocol (slower)."),
+    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help=f"Engine of the seed-protocol simulation ({', '.join(ENGINES)}; "
+                               "the GPNet protocol always runs the PyBullet replica)."),
     max_grasps: int = typer.Option(0, "--max-grasps", min=0, help="Keep the best N predictions (0: all)."),
     score_threshold: float = typer.Option(0.2, "--score-threshold", help="Keep predictions whose grasp-classifier "
                                           "score is at least this (method default 0.5)."),
@@ -157,7 +163,7 @@ def demo(
 
     from gpnet.errors import InputError
     from gpnet.evaluate.inputs import outcome_names_attrs
-    from gpnet.sim import protocol_spec
+    from gpnet.sim import check_choice, protocol_spec
     from gpnet.grasp import write_grasp_sets
     from gpnet.io import write_json
     from gpnet.model.inference import PredictConfig, load_model
@@ -167,6 +173,7 @@ def demo(
 
     if view < 0:
         raise InputError(f"--view must be >= 0, got {view}")
+    check_choice(engine, "seed")
     if threads:
         import torch
 
@@ -186,7 +193,7 @@ def demo(
                    + (f", simulate {sim_grasps}" if sim_grasps else ""))
         results.append(demo_object(oid, sources, out, checkpoint=checkpoint, view=view, seed=seed,
                                    view_config=view_config, predict_config=predict_config, sim_grasps=sim_grasps,
-                                   seed_protocol=seed_protocol, device=device))
+                                   seed_protocol=seed_protocol, device=device, engine=engine))
     grasps = {r["row"]["object_id"]: r["grasps"] for r in results}
     write_grasp_sets(out / "grasps.txt", grasps)
     write_grasp_sets(out / "grasps.h5", grasps)

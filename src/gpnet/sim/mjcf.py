@@ -98,7 +98,7 @@ class MujocoModelConfig(StageConfig):
     contact_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     refsafe: bool = True
     weld_solref: tuple[float, float] = (0.01, 1.0)
-    servo_lag: float = 0.005
+    servo_lag: float = 0.002
     servo_dampratio: float = 1.0
     multiccd: bool = True
     max_hull_vertices: int = 0

@@ -15,27 +15,30 @@ for a grasp pose ``[R | m + centre_offset · Z]`` (MIDPOINT centre ``m``):
    ``COLLIDED_OBJECT``, exactly the order and thresholds of the PyBullet trial.
 2. **Close.**  Every remaining grasp starts from the same settled world (the object at
    rest at its scene pose), the gripper placed at the grasp; both fingers are driven closed
-   by velocity servos at the gripper's ``closing_speed``, force-limited to its
-   ``closing_force``, coupled ``q_left = q_right``.  All grasps of a batch run as one
+   by integrated-velocity servos (targets moving at the gripper's ``closing_speed``),
+   force-limited to its ``closing_force``, coupled ``q_left = q_right``.  All grasps of a batch run as one
    :func:`mujoco.rollout.rollout` call on a fixed schedule: the time the fingers need to
    close fully plus ``settle_time`` (capped by ``close_time``), so every trial has settled.
    Not both fingers on the object → ``UNTOUCHED``; the candidate's contacts compared with
    the closed pads as in the PyBullet trial → ``CONTACT_MISMATCH``.
 3. **Lift and shake.**  The trials that hold the object follow the protocol's trajectory
    (:func:`~gpnet.sim.seed_protocol.shake_trajectory`, the shake direction drawn from
-   ``seed`` exactly as the PyBullet trial draws it) as a second batched rollout driving
-   the gripper's mocap target.
+   ``seed`` exactly as the PyBullet trial draws it), one batched rollout per phase (lift,
+   the three shakes, hold) driving the gripper's mocap target.  A trial whose object no
+   finger touches after a phase → ``DROPPED`` there.
 4. **Judge** on the final state: not both fingers on the object → ``DROPPED``; else the
    object's centre of mass moved by at most ``slip_tolerance`` in the gripper frame since
    the end of closing → ``SUCCESS``, otherwise ``SLIPPED``.  A non-finite state, or a
    velocity above the protocol's limits at any step → ``UNSTABLE``.
 
-The differences from the PyBullet trial are the engine's (soft contacts, MuJoCo's friction
-model set up to give Bullet's effective coefficients, see :mod:`gpnet.sim.mjcf`) and the
-fixed schedules: closing does not stop at the step the fingers settle, and a drop is
-judged at the end of the lift rather than at the step contact is lost (which only saves
-steps in PyBullet).  Step counts are those simulated: 0 for approach failures, the closing
-steps, plus the lift steps for grasps that were lifted.
+The approach check sees the object exactly at its scene pose (as the PyBullet trial does);
+the physics starts from the object settled on the plane for :data:`SETTLE_SECONDS` (soft
+contacts sink it by a fraction of a millimetre).  The other differences from the PyBullet
+trial are the engine's (soft contacts, MuJoCo's friction model set up to give Bullet's
+effective coefficients, see :mod:`gpnet.sim.mjcf`) and the fixed schedules: closing does
+not stop at the step the fingers settle, and a drop is found at the end of a phase rather
+than at the step contact is lost.  Step counts are those simulated: 0 for approach
+failures, the closing steps, plus the steps of every phase a lifted trial ran.
 
 Determinism: one ``MjData`` and one thread; every trial starts from the same saved state,
 so a grasp's outcome does not depend on the other grasps of its batch, on the batch size,
@@ -154,15 +157,18 @@ class MujocoSeedRunner:
         parsed = parse_gripper_urdf(gripper)
         self.finger_travel = np.array([slide.limits[1] for slide, _ in parsed.fingers])
         self.corners = _box_corners(parsed)
-        # the start state: the object settled on the plane, the gripper parked above
+        # the approach check's state: the object exactly at its scene pose (as in PyBullet);
+        # the trials' start state: the object settled on the plane, the gripper parked above
         mujoco.mj_resetData(m, d)
         mujoco.mj_forward(m, d)
+        self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.check_state = np.empty(mujoco.mj_stateSize(m, self.state_spec))
+        mujoco.mj_getState(m, d, self.check_state, self.state_spec)
         for _ in range(max(1, int(round(SETTLE_SECONDS / m.opt.timestep)))):
             mujoco.mj_step(m, d)
         d.qvel[:] = 0.0
         d.time = 0.0
         mujoco.mj_forward(m, d)
-        self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.nstate = mujoco.mj_stateSize(m, self.state_spec)
         self.start_state = np.empty(self.nstate)
         mujoco.mj_getState(m, d, self.start_state, self.state_spec)
@@ -183,6 +189,14 @@ class MujocoSeedRunner:
         cfg = self.config
         seconds = float(np.max(self.finger_travel)) / self.spec.closing_speed + cfg.settle_time
         return min(cfg.steps(cfg.close_time), cfg.steps(seconds))
+
+    def _phase_ends(self, total: int) -> list[int]:
+        """Step indices (exclusive) where the lift, each shake and the hold end, for a
+        trajectory of ``total`` steps from :func:`shake_trajectory`."""
+        cfg = self.config
+        n_lift, n_shake = cfg.steps(cfg.lift_time), cfg.steps(cfg.shake_period)
+        ends = [n_lift + k * n_shake for k in range(4)] + [total]
+        return sorted({min(e, total) for e in ends})
 
     # ----------------------------------------------------------------- state helpers
     def _body_pose(self, body: int) -> np.ndarray:
@@ -267,8 +281,8 @@ class MujocoSeedRunner:
         # object: MuJoCo's narrow phase on the posed gripper, from the grasp pose upwards
         q = self.gripper_qpos
         quats = matrix_to_quaternion(rot) if n else np.zeros((0, 4))
+        mj.mj_setState(m, d, self.check_state, self.state_spec)
         for i in np.flatnonzero(result == int(Outcome.SUCCESS)):
-            mj.mj_setState(m, d, self.start_state, self.state_spec)
             quat = quats[i]
             for offset in self.offsets:
                 d.qpos[q:q + 3] = pos[i] + offset * rot[i, :, 2]
@@ -389,25 +403,40 @@ class MujocoSeedRunner:
         if not lift_rows:
             return TrialResults(outcome=outcome, contacts=contacts, opening=opening, slip=slip, steps=steps)
 
-        # lift, shake, hold: one batched rollout along the protocol's trajectory
+        # lift, shake, hold: batched rollouts along the protocol's trajectory, one per phase;
+        # a trial whose object no finger touches any more after a phase is DROPPED there
         lifted = placed[lift_rows]
         paths = np.stack([shake_trajectory(poses[i], cfg, self.shake_direction) for i in lifted])  # (L, S, 4, 4)
         path_quats = matrix_to_quaternion(paths[:, :, :3, :3].reshape(-1, 3, 3)).reshape(paths.shape[0], paths.shape[1], 4)
-        lifting = self._rollout(closing[lift_rows, -1], paths[:, :, :3, 3], path_quats)
-        steps[lifted] += paths.shape[1]
-        unstable = self._unstable(lifting)
-        for row, i in enumerate(lifted):
-            if unstable[row]:
-                outcome[i] = Outcome.UNSTABLE
-                continue
-            end = lifting[row, -1]
-            opening[i] = self._opening(end)
-            self._load(end)
-            slip[i] = float(np.linalg.norm(self._object_in_gripper() - held_at[row]))
-            if not all(self._touching()):
-                outcome[i] = Outcome.DROPPED
-            else:
-                outcome[i] = Outcome.SUCCESS if slip[i] <= cfg.slip_tolerance else Outcome.SLIPPED
+        states = closing[lift_rows, -1]
+        active = np.arange(len(lifted))  # rows of `lifted` still carried
+        first = 0
+        for last in self._phase_ends(paths.shape[1]):
+            trajectory = self._rollout(states[active], paths[active, first:last, :3, 3], path_quats[active, first:last])
+            steps[lifted[active]] += last - first
+            unstable = self._unstable(trajectory)
+            keep = []
+            for k, row in enumerate(active):
+                i = lifted[row]
+                if unstable[k]:
+                    outcome[i] = Outcome.UNSTABLE
+                    continue
+                states[row] = trajectory[k, -1]
+                opening[i] = self._opening(states[row])
+                self._load(states[row])
+                touching = self._touching()
+                final = last == paths.shape[1]
+                if not any(touching) or (final and not all(touching)):
+                    outcome[i] = Outcome.DROPPED
+                elif final:
+                    slip[i] = float(np.linalg.norm(self._object_in_gripper() - held_at[row]))
+                    outcome[i] = Outcome.SUCCESS if slip[i] <= cfg.slip_tolerance else Outcome.SLIPPED
+                else:
+                    keep.append(row)
+            active = np.asarray(keep, dtype=np.int64)
+            first = last
+            if len(active) == 0:
+                break
         return TrialResults(outcome=outcome, contacts=contacts, opening=opening, slip=slip, steps=steps)
 
 
