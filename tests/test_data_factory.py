@@ -238,3 +238,73 @@ def test_resume_after_sigkill_with_the_mujoco_engine(meshes, mujoco_reference, t
     assert object_bytes(out) == object_bytes(mujoco_reference)
     assert manifest_content(out) == manifest_content(mujoco_reference)
     assert [p for p in out.rglob("*") if ".tmp" in p.name] == []
+
+
+# ------------------------------------------------------------------ a real local Ray cluster, a worker killed
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _task_workers() -> list[int]:
+    """PIDs of Ray worker processes running a factory task now (Ray titles them ``ray::<task>``)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if b"ray::run_object_task" in (entry / "cmdline").read_bytes():
+                    pids.append(int(entry.name))
+            except OSError:
+                continue
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes through /proc")
+def test_ray_cluster_with_a_killed_worker_gives_the_local_dataset(meshes, reference, tmp_path):
+    """A head (``ray start --head``) and a second node, both on this machine (loopback only);
+    a worker process killed mid-task costs only the retry of its object: the objects already
+    written are not written again, and the dataset equals the local run's bytes."""
+    import tempfile
+
+    pytest.importorskip("ray")
+    ray_cli = shutil.which("ray") or str(Path(sys.executable).parent / "ray")
+    port = _free_port()
+    temp = tempfile.mkdtemp(prefix="gr", dir="/tmp")  # Ray's socket paths must stay short
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    common = ["--num-cpus=1", "--node-ip-address=127.0.0.1", "--disable-usage-stats"]
+    out = tmp_path / "cluster"
+    config_file = tmp_path / "config.json"
+    config_file.write_text(tiny_config().to_json())
+    try:
+        subprocess.run([ray_cli, "start", "--head", f"--port={port}", "--include-dashboard=false",
+                        f"--temp-dir={temp}", *common], check=True, env=env, capture_output=True, timeout=120)
+        subprocess.run([ray_cli, "start", f"--address=127.0.0.1:{port}", *common], check=True, env=env,
+                       capture_output=True, timeout=120)
+        proc = subprocess.Popen([sys.executable, "-m", "gpnet.cli.main", "generate", "--objects", str(meshes),
+                                 "--out", str(out), "--config", str(config_file), "--backend", "ray",
+                                 "--ray-address", f"127.0.0.1:{port}"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+        killed, before = None, {}
+        deadline = time.monotonic() + 240
+        while proc.poll() is None and killed is None and time.monotonic() < deadline:
+            written = sorted(p for p in (out / "objects").glob("*.h5") if not p.name.startswith(".")) \
+                if (out / "objects").is_dir() else []  # finished objects, not temporary files
+            workers = _task_workers()
+            if written and workers:  # one object done, another being made: kill its worker
+                before = {p.name: p.stat().st_mtime_ns for p in written}
+                os.kill(workers[0], signal.SIGKILL)
+                killed = workers[0]
+            time.sleep(0.01)
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err.decode()[-2000:]
+        assert killed is not None, "no worker was caught running a task"
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(temp, ignore_errors=True)
+    assert object_bytes(out) == object_bytes(reference)
+    assert manifest_content(out) == manifest_content(reference)
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "objects").glob("*.h5") if p.name in before} == before
+    assert [p for p in out.rglob("*") if ".tmp" in p.name] == []
