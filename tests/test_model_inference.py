@@ -88,9 +88,19 @@ def test_predict_from_depth_matches_points(ckpt):
     np.testing.assert_allclose(pts[0, :2], [(u - cx) / fx * 0.3, -(v - cy) / fy * 0.3])
     k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
     np.testing.assert_allclose(points_from_depth(depth, k, pose), pts)
-    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=ALL)
-    b = predict(pts, checkpoint=ckpt, config=ALL)
+    no_cone = ALL.replace(friction_cone_deg=0.0)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=no_cone)
+    b = predict(pts, checkpoint=ckpt, config=no_cone)
+    assert len(a) > 0
     np.testing.assert_allclose(a.centres, b.centres)
+    # a depth image brings its camera to the friction-cone check too (normals face the camera)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=ALL)
+    b = predict(pts, checkpoint=ckpt, config=ALL, camera_position=pose[:3, 3])
+    np.testing.assert_allclose(a.centres, b.centres)
+    centres_above = predict(pts, checkpoint=ckpt, config=no_cone).centres[:, 2] > 0.05
+    # on the flat patch seen from above the inward normal points down: no grasp whose centre
+    # lies above the patch passes with the camera-facing normals
+    assert centres_above.any() and not (a.centres[:, 2] > 0.05).any()
     # a depth image brings its camera: the occlusion check runs from the camera's position
     occluding = ALL.replace(max_occluded=0.0)
     a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=occluding)

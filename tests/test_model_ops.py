@@ -99,3 +99,31 @@ def test_normals_of_a_sphere_point_outward_and_of_a_plane_along_z():
     torch.testing.assert_close(estimate_normals(torch.tensor(sphere), 16, query_index=sub), full[sub])
     with pytest.raises(ValueError):
         estimate_normals(torch.tensor(sphere)[None], 16, query_index=sub)
+
+
+def test_normals_face_the_camera_on_a_bowls_inner_wall():
+    """A hemispherical bowl seen from above: the visible inner wall's normals point up into
+    the bowl (towards the camera), where orienting away from the centroid flips them."""
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(0, 2 * np.pi, 3000)
+    phi = rng.uniform(np.pi / 2 + 0.2, np.pi, 3000)   # the lower half of a sphere of radius 5 cm: the inside
+    inner = 0.05 * np.stack([np.sin(phi) * np.cos(theta), np.sin(phi) * np.sin(theta), np.cos(phi)], 1)
+    camera = np.array([0.0, 0.0, 0.4])
+    towards = estimate_normals(torch.tensor(inner), 16, viewpoint=camera).numpy()
+    centre_facing = -inner / np.linalg.norm(inner, axis=1, keepdims=True)  # the true normal of the inner wall
+    assert np.mean(np.sum(towards * centre_facing, 1) > 0.9) > 0.99
+    assert np.all(np.sum(towards * (camera - inner), 1) >= 0)
+    away = estimate_normals(torch.tensor(inner), 16).numpy()  # no camera: away from the centroid
+    assert np.mean(np.sum(away * centre_facing, 1) < 0) > 0.5  # wrong on most of the concave wall
+    naive = estimate_normals_naive(inner[:200], 16, viewpoint=camera)
+    fast = estimate_normals(torch.tensor(inner[:200]), 16, viewpoint=camera).numpy()
+    np.testing.assert_allclose(np.abs(np.sum(naive * fast, 1)), 1.0, atol=1e-6)
+    np.testing.assert_array_equal(np.sign(np.sum(naive * (camera - inner[:200]), 1)),
+                                  np.sign(np.sum(fast * (camera - inner[:200]), 1)))
+    # batched with one viewpoint per cloud, and the query_index path
+    batch = estimate_normals(torch.tensor(np.stack([inner[:300], inner[300:600]])), 16,
+                             viewpoint=np.stack([camera, camera])).numpy()
+    np.testing.assert_allclose(batch[0], estimate_normals(torch.tensor(inner[:300]), 16, viewpoint=camera).numpy())
+    sub = torch.tensor([0, 5, 17])
+    np.testing.assert_allclose(estimate_normals(torch.tensor(inner), 16, query_index=sub, viewpoint=camera).numpy(),
+                               towards[[0, 5, 17]])

@@ -15,7 +15,9 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
    :func:`decode_grasps`), drop widths >= 0.085 m, drop grasps whose closing axis
    ``p → c`` leaves the friction cone of the observed contact (``friction_cone_deg``, 30°:
-   the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`;
+   the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`,
+   oriented by the view's camera when it is known (``camera_position``, a depth input) and
+   away from the cloud's centroid otherwise, which is wrong on concave surfaces;
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), optionally give each decoded
@@ -200,15 +202,16 @@ def decode_grasps(contacts, centres, cos, scores) -> Grasps:
 
 
 def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
-                         half_angle_deg: float, neighbours: int = 16) -> torch.Tensor:
+                         half_angle_deg: float, neighbours: int = 16, camera_position=None) -> torch.Tensor:
     """``(Q,)`` bool: the closing axis from contact ``points[contact_index]`` to ``centres (Q, 3)``
     is within ``half_angle_deg`` of the inward surface normal at the contact (PCA normal of
-    the cloud ``points (P, 3)``, oriented away from its centroid; see
+    the cloud ``points (P, 3)``, oriented towards ``camera_position (3,)`` (m, the points'
+    frame) when the view's camera is known, else away from the cloud's centroid; see
     :func:`gpnet.model.ops.estimate_normals`)."""
     from gpnet.model.ops import estimate_normals
 
     used, inverse = torch.unique(contact_index, return_inverse=True)
-    normals = estimate_normals(points, neighbours, query_index=used)[inverse]
+    normals = estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
     axis = torch.nn.functional.normalize(centres - points[contact_index], dim=-1)
     return (axis * -normals).sum(-1) > math.cos(math.radians(half_angle_deg))
 
@@ -252,7 +255,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < config.max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
-        ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg)
+        ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
     if config.pitch_samples:
         # bin centres of K equal bins in cos θ: never exactly ±1 (a horizontal approach,

@@ -1,0 +1,85 @@
+"""Pass rates of inference's friction-cone filter on annotated grasps, per object category.
+
+    python benchmarks/friction_cone.py DATASET [--half-angle 30] [--neighbours 16] [--max-views N]
+
+For every view of a dataset made by ``gpnet generate`` and every *successful* annotated
+grasp of that view's scene, each of the grasp's two contacts that the view saw (an observed
+point within the label radius, 3.5 mm) is checked the way ``gpnet.model.inference``
+checks a decoded grasp: is the closing axis from that observed point to the grasp's centre
+within ``--half-angle`` of the inward PCA normal there?  Every annotated grasp is inside
+both friction cones of the *mesh* by construction, so the filter should pass nearly all of
+them; what it rejects is the cost of estimating normals from one view.
+
+Printed per category (the object id's prefix, e.g. ``bowl`` for ``bowl-s0-001``): checked
+contacts and the share that passes with normals oriented towards the view's camera (what
+inference does when the camera is known) and away from the cloud's centroid (the fallback
+for a bare cloud); and the grasps with a visible contact and the share with at least one
+passing contact (the network may decode a grasp from either of its contacts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+from pathlib import Path
+
+import numpy as np
+
+LABEL_RADIUS = 0.0035  # m: gpnet.data.labels' contact radius
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("--half-angle", type=float, default=30.0)
+    parser.add_argument("--neighbours", type=int, default=16)
+    parser.add_argument("--max-views", type=int, default=0, help="views per object (0: all)")
+    args = parser.parse_args()
+
+    import torch
+    from scipy.spatial import cKDTree
+
+    from gpnet.data.reader import GraspViewDataset
+    from gpnet.model.inference import inside_friction_cone
+
+    dataset = GraspViewDataset(args.dataset, split="all")
+    # per category: checked contacts, passing (camera), passing (centroid); grasps with a
+    # visible contact, grasps with a passing one (camera), (centroid)
+    totals = collections.defaultdict(lambda: np.zeros(6, np.int64))
+    seen_views = collections.Counter()
+    for item, (object_id, view) in enumerate(dataset.index):
+        if args.max_views and seen_views[object_id] >= args.max_views:
+            continue
+        seen_views[object_id] += 1
+        points, scene, camera = dataset.observed_view(object_id, view, item)
+        gt = dataset._ground_truth(object_id)
+        keep = (gt["scene"] == scene) & gt["success"]
+        if len(points) < 16 or not keep.any():
+            continue
+        contacts, centres = gt["contacts"][keep], gt["centres"][keep]          # (G, 2, 3), (G, 3)
+        distance, nearest = cKDTree(points).query(contacts.reshape(-1, 3))
+        visible = distance <= LABEL_RADIUS
+        if not visible.any():
+            continue
+        index = torch.as_tensor(nearest[visible])
+        targets = torch.as_tensor(np.repeat(centres, 2, axis=0)[visible])
+        cloud = torch.as_tensor(points)
+        with_camera = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours,
+                                           camera_position=np.asarray(camera.position))
+        without = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours)
+        grasp_of = np.repeat(np.arange(len(centres)), 2)[visible]
+        per_grasp = [np.bincount(grasp_of, weights=ok.numpy().astype(float), minlength=len(centres)) > 0
+                     for ok in (with_camera, without)]
+        category = object_id.split("-")[0]
+        totals[category] += [int(visible.sum()), int(with_camera.sum()), int(without.sum()),
+                             len(np.unique(grasp_of)), int(per_grasp[0].sum()), int(per_grasp[1].sum())]
+    print(f"{'':12s}{'contacts':>10s}{'camera':>9s}{'centroid':>10s}   {'grasps':>8s}{'camera':>9s}{'centroid':>10s}")
+    for category in sorted(totals) + ["all"]:
+        row = sum(totals.values()) if category == "all" else totals[category]
+        n, nc = max(row[0], 1), max(row[3], 1)
+        print(f"{category:12s}{row[0]:10d}{100 * row[1] / n:8.1f}%{100 * row[2] / n:9.1f}%   "
+              f"{row[3]:8d}{100 * row[4] / nc:8.1f}%{100 * row[5] / nc:9.1f}%")
+
+
+if __name__ == "__main__":
+    main()
