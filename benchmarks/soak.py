@@ -13,8 +13,9 @@ a random width: most collide, some close on air or on an edge), in rounds of
 fresh world (PyBullet) or model (MuJoCo), as the dataset factory does per scene.
 
 Printed: trials/s per core, outcome counts (``unstable`` trials are labelled, never a
-crash), exceptions (must be 0), and the resident memory (current and peak, MB) at every
-10 % of the run, whose spread shows whether memory stays flat.
+crash), exceptions (must be 0), and the resident memory at every 10 % of the run: as the
+process holds it, peak, and what is still in use once glibc's ``malloc_trim`` has returned
+freed heap (a leak grows the last one; the allocator keeping freed blocks only the first).
 """
 
 from __future__ import annotations
@@ -41,6 +42,21 @@ def current_rss_mb() -> float:
 
 def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def trimmed_rss_mb() -> float:
+    """Resident memory (MB) after glibc's ``malloc_trim`` returned the freed heap to the
+    system: the memory still in use, which tells a leak from the allocator keeping freed
+    blocks (the same as :func:`current_rss_mb` where glibc is not there)."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+    return current_rss_mb()
 
 
 def random_grasps(mesh, pose: np.ndarray, n: int, rng: np.random.Generator):
@@ -136,16 +152,20 @@ def main() -> None:
             print(f"round {rounds} ({prepared.object_id}): {type(exc).__name__}: {exc}")
         done += len(grasps)
         while marks and done >= marks[0]:
-            memory.append((marks.pop(0), current_rss_mb(), peak_rss_mb()))
-            print(f"  {memory[-1][0]:>7d} trials: rss {memory[-1][1]:7.1f} MB, peak {memory[-1][2]:7.1f} MB, "
-                  f"{done / (time.process_time() - start_cpu):6.1f} trials/CPU-s", flush=True)
+            rss = current_rss_mb()
+            memory.append((marks.pop(0), rss, peak_rss_mb(), trimmed_rss_mb()))
+            print(f"  {memory[-1][0]:>7d} trials: rss {rss:7.1f} MB (in use after malloc_trim {memory[-1][3]:7.1f}), "
+                  f"peak {memory[-1][2]:7.1f} MB, {done / (time.process_time() - start_cpu):6.1f} trials/CPU-s",
+                  flush=True)
     cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start_wall
     print(f"\n{done} trials in {cpu:.1f} CPU-s ({wall:.1f} s wall): {done / cpu:.1f} trials/s per core; "
           f"exceptions {errors}")
     print("outcomes: " + ", ".join(f"{o.label} {int(counts[o])}" for o in Outcome))
     rss = np.array([m[1] for m in memory])
+    used = np.array([m[3] for m in memory])
     print(f"resident memory over the run: {rss.min():.1f}-{rss.max():.1f} MB (first tenth {rss[0]:.1f}, "
-          f"last {rss[-1]:.1f}); peak {memory[-1][2]:.1f} MB")
+          f"last {rss[-1]:.1f}); in use after malloc_trim {used.min():.1f}-{used.max():.1f} MB; "
+          f"peak {memory[-1][2]:.1f} MB")
 
 
 if __name__ == "__main__":

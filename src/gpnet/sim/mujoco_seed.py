@@ -180,6 +180,7 @@ class MujocoSeedRunner:
                              | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
         self.offsets = approach_offsets(self.config)
         self.warnings: list[str] = []  # MuJoCo's warnings during the trials (kept from the terminal)
+        self._buffer = np.empty(0)  # rollout output, reused (see _rollout)
         self._closing_steps = self._close_schedule()
 
     # ----------------------------------------------------------------- schedules
@@ -310,17 +311,24 @@ class MujocoSeedRunner:
     def _rollout(self, states: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> np.ndarray:
         """States after each step, ``(B, S, nstate)``, from ``states`` ``(B, nstate)`` with the
         fingers closing and the gripper target following ``mocap_pos`` ``(B, S, 3)`` /
-        ``mocap_quat`` ``(B, S, 4)``."""
+        ``mocap_quat`` ``(B, S, 4)``; a view of the runner's buffer, valid until the next call."""
         mj = self._mj
         b, s = mocap_pos.shape[:2]
         control = np.empty((b, s, self.model.nu + 7))
         control[:, :, :self.model.nu] = self.spec.closing_speed
         control[:, :, self.model.nu:self.model.nu + 3] = mocap_pos
         control[:, :, self.model.nu + 3:] = mocap_quat
+        # one output buffer per runner, reused (the trajectories are the largest arrays here:
+        # allocating them anew per call leaves the process's heap fragmented); callers copy
+        # what they keep before the next rollout
+        need = b * s * self.nstate
+        if self._buffer.size < need:
+            self._buffer = np.empty(need)
+        out = self._buffer[:need].reshape(b, s, self.nstate)
         with _collected_warnings(self.warnings):
             # the solver's warm start is not part of the state: zero, so no trial depends on another
-            out, _ = mj.rollout.rollout(self.model, self.data, states, control, control_spec=self.control_spec,
-                                        nstep=s, initial_warmstart=np.zeros((b, self.model.nv)))
+            mj.rollout.rollout(self.model, self.data, states, control, control_spec=self.control_spec,
+                               nstep=s, initial_warmstart=np.zeros((b, self.model.nv)), state=out)
         return out
 
     def _unstable(self, trajectory: np.ndarray) -> np.ndarray:
