@@ -16,10 +16,18 @@ worst case).  Stages:
 Wall-clock times are medians over ``--repeats`` runs after a warm-up; the process CPU time
 is printed too (with ``--threads 1`` it estimates the wall time of an unloaded machine).
 
-Peak memory: the process's peak resident set (CPU; it includes Python and torch, ~0.3 GB)
+Peak memory: the process's peak resident set (CPU; it includes Python and torch)
 and, on CUDA, ``torch.cuda.max_memory_allocated``.
 
+End to end (``--end-to-end``, on by default): the whole planner as a user calls it,
+``gpnet.predict(points, model=..., camera_position=...)`` with the default
+:class:`~gpnet.model.inference.PredictConfig` (thresholds, friction-cone, collision and
+occlusion checks, NMS), the shipped checkpoint already loaded, on one rendered 320x240 view
+of each of the seven bundled categories (seed 0, the demo's held-out set): median seconds
+per view over ``--repeats`` runs after a warm-up, and the grasps it returns.
+
     python benchmarks/predict.py [--config default|compact|tiny] [--points 3000] [--threads 1] [--device cuda]
+                                 [--no-end-to-end]
 """
 
 from __future__ import annotations
@@ -42,6 +50,8 @@ def main() -> None:
                     help="torch threads (default 1; 0: torch's default. On a 2-core machine shared with other "
                          "jobs two threads were 3-4x slower than one)")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--end-to-end", action=argparse.BooleanOptionalAction, default=True,
+                    help="also time gpnet.predict end to end with the shipped checkpoint")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -83,6 +93,44 @@ def main() -> None:
           f"one thread); peak RSS {rss_gb:.2f} GB (target <= 2 GB)")
     if args.device.startswith("cuda"):
         print(f"peak CUDA memory allocated {torch.cuda.max_memory_allocated() / 2 ** 30:.2f} GB")
+    if args.end_to_end:
+        end_to_end(args.repeats, args.device)
+
+
+def end_to_end(repeats: int, device: str) -> None:
+    """Median seconds of ``gpnet.predict`` with its defaults on one view per bundled category."""
+    import tempfile
+    import warnings
+    from pathlib import Path
+
+    from gpnet.model.inference import load_model, predict
+    from gpnet.objects import prepare_object
+    from gpnet.objects.bundled import bundled_objects
+    from gpnet.objects.normalise import NormalisationWarning
+    from gpnet.render import ViewConfig
+    from gpnet.render.run import render_view_cloud
+
+    model = load_model(None, device)
+    work = Path(tempfile.mkdtemp(prefix="gpnet-predict-bench-"))
+    sources = bundled_objects(work / "sources", count=7, seed=0)
+    print(f"\nend to end: gpnet.predict, default filters and NMS, shipped checkpoint loaded, "
+          f"torch threads {torch.get_num_threads()}")
+    medians = []
+    for mesh in sorted(sources.glob("*.obj")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NormalisationWarning)
+            prepared = prepare_object(mesh, work / "prepared", object_id=mesh.stem)
+        observed = render_view_cloud(prepared, 0, 0, ViewConfig(width=320, height=240))
+        camera = observed.view.camera.position
+        seconds = []
+        for i in range(repeats + 1):
+            start = time.perf_counter()
+            grasps = predict(observed.points, model=model, camera_position=camera, device=device)
+            if i:
+                seconds.append(time.perf_counter() - start)
+        medians.append(statistics.median(seconds))
+        print(f"  {mesh.stem:14s} {len(observed.points):5d} points  {medians[-1]:.3f} s  {len(grasps):3d} grasps")
+    print(f"median over views {statistics.median(medians):.3f} s, max {max(medians):.3f} s (target <= 0.5 s on one thread)")
 
 
 if __name__ == "__main__":

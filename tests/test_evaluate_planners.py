@@ -214,6 +214,8 @@ def test_benchmark_runs_every_planner_on_the_same_views():
     assert rows["bad"]["success"] == [0.0] * 4
     assert rows["none"]["success"] == [0.0] * 4 and rows["none"]["coverage"] == [0.0] * 4
     assert rows["good"]["mean_s"] == 0.5 and rows["good"]["seconds_per_10k"] == pytest.approx(0.5 * 10_000 / 4)
+    # the time per 10k is per grasp asked for, not per grasp that survived the planner's filters
+    assert rows["none"]["mean_grasps"] == 0 and rows["none"]["seconds_per_10k"] == pytest.approx(0.1 * 10_000 / 4)
     assert rows["good"]["sim_success"] == [100.0] * 4 and rows["none"]["sim_success"] == [0.0] * 4
     assert result.runs[0].labels == ("a/view0", "a/view1", "b/view0")
     with pytest.raises(InputError, match="unknown to the ground truth"):
@@ -235,11 +237,21 @@ def test_gpnet_planner_with_a_real_tiny_checkpoint(tmp_path):
     try:
         planner = make_planner("gpnet", 500, seed=0, checkpoint=path)
         grasps, timing = planner.plan(Observation("synthetic", points))
+        # no thresholds, friction-cone check or NMS (the untrained net's axes fail them): many
+        # grasps, so the ranking check below compares something
+        from gpnet.model.inference import PredictConfig
+
+        loose = GpnetPlanner(path, predict_config=PredictConfig(max_proposals=500, seed=0, score_threshold=0.0,
+                                                                antipodal_threshold=0.0, friction_cone_deg=0.0, nms=False))
+        ranked, loose_timing = loose.plan(Observation("synthetic", points))
     finally:
         torch.set_num_threads(threads)
-    assert isinstance(grasps, Grasps) and np.all(np.diff(grasps.scores) <= 0)
+    assert isinstance(grasps, Grasps) and len(grasps) > 0 and np.all(np.diff(grasps.scores) <= 0)
     assert {"total_s", "backbone_s", "proposals_s", "scoring_s"} <= set(timing)
-    assert timing["total_s"] >= timing["backbone_s"]
+    assert timing["total_s"] >= timing["backbone_s"] > 0
+    assert len(ranked) >= 5 and len(ranked) >= len(grasps) and np.all(np.diff(ranked.scores) <= 0)
+    assert ranked.scores[0] > ranked.scores[-1]
+    assert loose_timing["total_s"] >= loose_timing["backbone_s"] > 0
 
 
 def test_planners_on_a_nearly_empty_view():

@@ -30,10 +30,13 @@ class PlannerRun:
         name: the planner's name.
         labels: ``id/view`` of each observation, in order.
         seconds: ``(V,)`` float64 wall-clock ``total_s`` per observation.
-        n_grasps: ``(V,)`` int64 grasps produced per observation.
+        n_grasps: ``(V,)`` int64 grasps returned per observation (after the planner's own
+            filters).
         timings: the planner's timing dicts, per observation.
         rule: rule-based evaluation (one item per observation) or None without ground truth.
         sim: simulation-based evaluation (one item per observation) or None.
+        n_asked: grasps the planner was asked to produce and score per observation (the
+            seed's table 1 times 10k of them; filters may return fewer).
     """
 
     name: str
@@ -44,6 +47,7 @@ class PlannerRun:
     rule: RuleEvaluation | None = None
     sim: SimEvaluation | None = None
     grasps: tuple[Grasps, ...] = ()
+    n_asked: int = 0
 
     def first_view_predictions(self) -> dict[str, Grasps]:
         """``{object_id: grasps}`` of each object's first observation (a predictions file)."""
@@ -54,8 +58,10 @@ class PlannerRun:
 
     def timing_summary(self) -> dict:
         """Mean/median/max seconds per observation (after the first, warm-up, call; with a
-        single observation, that one) and the grasps produced; ``seconds_per_10k`` scales the
-        mean time to 10k grasps."""
+        single observation, that one) and the grasps returned; ``seconds_per_10k`` scales the
+        mean time to producing and scoring 10k grasps: by the grasps asked for (the grasps
+        the planner produced and scored, before its filters), or, where that is unknown,
+        by the grasps returned."""
         steady = self.seconds[1:] if len(self.seconds) > 1 else self.seconds
         mean_n = float(np.mean(self.n_grasps)) if len(self.n_grasps) else 0.0
         mean_s = float(np.mean(steady)) if len(steady) else float("nan")
@@ -64,7 +70,11 @@ class PlannerRun:
                 "mean_s": mean_s, "median_s": float(np.median(steady)) if len(steady) else float("nan"),
                 "max_s": float(np.max(steady)) if len(steady) else float("nan"),
                 "mean_grasps": mean_n,
-                "seconds_per_10k": mean_s * 10_000 / mean_n if mean_n > 0 else float("nan")}
+                "seconds_per_10k": _per_10k(mean_s, self.n_asked or mean_n)}
+
+
+def _per_10k(seconds: float, grasps: float) -> float:
+    return seconds * 10_000 / grasps if grasps > 0 else float("nan")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,7 +139,7 @@ def run_benchmark(observations: Iterable[Observation], planners: Sequence[Planne
         if simulator is not None:
             sim = _simulate_views(observations, grasps_per_view, simulator, sim_config)
         runs.append(PlannerRun(planner.name, labels, np.asarray(seconds), np.asarray(counts, dtype=np.int64),
-                               tuple(timings), rule, sim, tuple(grasps_per_view)))
+                               tuple(timings), rule, sim, tuple(grasps_per_view), n_asked=config.n_grasps))
     return BenchmarkResult(tuple(runs), config)
 
 
