@@ -99,13 +99,17 @@ def test_predict_from_depth_matches_points(ckpt):
     np.testing.assert_allclose(a.centres, b.centres)
     centres_above = predict(pts, checkpoint=ckpt, config=no_cone).centres[:, 2] > 0.05
     # on the flat patch seen from above the inward normal points down: no grasp whose centre
-    # lies above the patch passes with the camera-facing normals
+    # lies above the patch passes with the camera-facing normals (here: none at all passes),
+    # while without the camera some do -- so the depth image did bring its camera
     assert centres_above.any() and not (a.centres[:, 2] > 0.05).any()
+    assert len(a) == len(b) == 0 < len(predict(pts, checkpoint=ckpt, config=ALL))
     # a depth image brings its camera: the occlusion check runs from the camera's position
-    occluding = ALL.replace(max_occluded=0.0)
+    # (friction-cone check off: with the camera it removes every grasp of this patch, above)
+    occluding = no_cone.replace(max_occluded=0.0)
     a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=occluding)
     b = predict(pts, checkpoint=ckpt, config=occluding, camera_position=pose[:3, 3])
     unchecked = predict(pts, checkpoint=ckpt, config=occluding)
+    assert len(a) == len(b) > 0
     assert len(a) < len(unchecked) or not np.allclose(a.scores, unchecked.scores)
     np.testing.assert_allclose(a.centres, b.centres)
     np.testing.assert_allclose(a.scores, b.scores)
@@ -164,7 +168,11 @@ def test_cli_predict_writes_both_formats(tmp_path, ckpt, points):
         assert list(sets) == ["cloud"] and len(sets["cloud"]) <= 20
     direct = predict(points, checkpoint=ckpt, config=PredictConfig(max_grasps=20))
     text = read_grasp_sets(tmp_path / "grasps.txt")["cloud"]
+    assert len(text) == len(direct) > 0          # the default filters leave grasps to compare
     np.testing.assert_allclose(text.centres, direct.centres, atol=1e-9)
+    h5 = read_grasp_sets(tmp_path / "grasps.h5")["cloud"]
+    assert len(h5) == len(direct)
+    np.testing.assert_allclose(h5.centres, direct.centres, atol=1e-9)
     assert main(["predict", "--cloud", str(tmp_path / "nope.npy"), "--checkpoint", str(ckpt),
                  "--out", str(tmp_path / "x.txt")]) == 1
     assert main(["predict", "--out", str(tmp_path / "x.txt")]) == 1
@@ -234,7 +242,7 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(ckpt, points):
                           friction_cone_deg=0.0)
     everything = predict(points, checkpoint=ckpt, config=loose)
     checked = predict(points, checkpoint=ckpt, config=loose.replace(friction_cone_deg=60.0))
-    assert len(checked) < len(everything)
+    assert 0 < len(checked) < len(everything)
     from gpnet.model.inference import load_model
     from gpnet.model.network import prepare_cloud
 
@@ -312,7 +320,7 @@ def test_pitch_samples_score_every_pitch_of_each_decoded_pair(ckpt, points):
     one, many = {}, {}
     base = predict(points, checkpoint=ckpt, config=loose, timings=one)
     spread = predict(points, checkpoint=ckpt, config=loose.replace(pitch_samples=4), timings=many)
-    assert many["num_scored"] == 5 * one["num_scored"]
+    assert len(base) > 0 and many["num_scored"] == 5 * one["num_scored"]
     assert len(spread) == 5 * len(base)
     # each decoded (contact, centre) pair now comes with the regressed pitch and cos θ = ±0.25, ±0.75
     pairs = {tuple(np.round(np.r_[c[0], m], 9)) for c, m in zip(base.contacts, base.centres)}

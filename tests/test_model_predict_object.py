@@ -157,8 +157,9 @@ def test_default_checkpoint_is_used_and_its_absence_is_one_clear_error(tmp_path,
     with pytest.raises(GpnetError, match="no such checkpoint"):
         gpnet.predict(observed.points, checkpoint=tmp_path / "other.pt")
     monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", ckpt)
-    np.testing.assert_array_equal(gpnet.predict(observed.points).centres,
-                                  gpnet.predict(observed.points, checkpoint=ckpt).centres)
+    default, named = gpnet.predict(observed.points), gpnet.predict(observed.points, checkpoint=ckpt)
+    assert len(default) == len(named) > 0          # the default filters leave grasps to compare
+    np.testing.assert_array_equal(default.centres, named.centres)
 
 
 def test_shipped_checkpoint_path_is_package_data():
@@ -193,7 +194,10 @@ def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prep
     sets = read_grasp_sets(out)
     assert list(sets) == ["b", "c"]
     direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
-    np.testing.assert_allclose(sets["c"].centres, direct.centres, atol=1e-9)
+    assert len(direct) > 0                          # the default filters leave grasps to compare
+    for name in ("b", "c"):
+        assert len(sets[name]) == len(direct)
+        np.testing.assert_allclose(sets[name].centres, direct.centres, atol=1e-9)
     capsys.readouterr()
     assert main(["predict", "--data", str(data), "--split", "val", "--checkpoint", str(ckpt), "--out", str(out)]) == 1
     assert "--split must be" in capsys.readouterr().err

@@ -242,9 +242,16 @@ def test_reference_reuse_and_fresh_worlds_mostly_agree(shared_dir):
 
 @pytest.mark.slow
 def test_reference_all_grasps_agree(shared_dir):
+    """The measured agreement, exactly: 2,396 of the 2,400 reference statuses identical
+    (99.83 %); every collision, untouched and timeout matches; 3 successes become fallen
+    and 1 fallen becomes a success (default config: reused worlds, the original's pair order)."""
     rows = read_reference(shared_dir)
+    assert len(rows) == 2400
     reference = np.array([int(r["status"]) for r in rows])
     ours = run_reference(shared_dir, rows)
-    same_success = np.mean((ours == 0) == (reference == 0))
     print(agreement_report(reference, ours))
-    assert same_success >= 0.95, agreement_report(reference, ours)
+    assert int((ours == reference).sum()) == 2396, agreement_report(reference, ours)
+    assert int(((ours == 0) == (reference == 0)).sum()) == 2396, agreement_report(reference, ours)
+    differ = ours != reference
+    assert sorted(zip(reference[differ].tolist(), ours[differ].tolist())) == [
+        (GpnetStatus.SUCCESS, GpnetStatus.FALLEN)] * 3 + [(GpnetStatus.FALLEN, GpnetStatus.SUCCESS)]

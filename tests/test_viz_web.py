@@ -3,7 +3,8 @@
 The test starts Chromium itself (Debian's ``chromium``) with remote debugging, drives it over
 the DevTools protocol, and checks that the viewer's scene arrives and renders: the scene
 tree lists our nodes, the screenshot shows the coloured grasp markers, and the page logs no
-console error or uncaught exception.  Skips cleanly without chromium or viser.
+console error or uncaught exception.  Only that page test needs Chromium (it skips without
+it); the server test runs without a browser.  Both skip without viser.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import numpy as np
 import pytest
 
 CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install chromium)")
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -74,6 +74,8 @@ class DevTools:
 
 @pytest.fixture
 def browser(tmp_path):
+    if CHROMIUM is None:
+        pytest.skip("no chromium on PATH (apt-get install chromium)")
     pytest.importorskip("websockets.sync.client")
     port = free_port()
     proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}",

@@ -2,9 +2,21 @@
 
 ACRONYM-style HDF5 (one file per object)
     ``grasps/transforms`` (N, 4, 4) object ← gripper (the mesh frame, as ACRONYM stores
-    them; gpnet's MIDPOINT centre, named by ``grasps.attrs['centre_convention']``),
-    ``grasps/qualities/flex/object_in_gripper`` (N,) success (0/1), plus ``epsilon``;
+    them), ``grasps/qualities/flex/object_in_gripper`` (N,) success (0/1), plus ``epsilon``;
     ``object/file``, ``object/scale``, ``object/mass``, ``object/friction``.
+
+    Gripper frames.  gpnet's export writes gpnet's gripper frame (X closing, Z from the
+    fingertips to the palm, origin at the contact midpoint) and says so with
+    ``grasps.attrs['centre_convention']``.  ACRONYM's own files carry no such attribute:
+    their transforms are in ACRONYM's Franka gripper frame -- origin at the hand's base,
+    **+Z the approach** (towards the fingertips, which reach z = 0.112 m), X the closing
+    axis (fingers at x = ±0.041 m) -- and the centre between the finger pads lies
+    ``ACRONYM_GRIPPER_DEPTH`` = 0.1034 m along +Z (the Franka hand's TCP; the depth
+    Contact-GraspNet uses for ACRONYM).  :func:`import_acronym` maps such a pose to gpnet's
+    by ``centre = t + 0.1034 z_a`` and ``R_gpnet = R_acronym diag(1, -1, -1)`` (X kept, Y and
+    Z reversed: gpnet's approach is -Z).  Their poses are in the frame of the mesh file
+    ``object/file`` scaled by ``object/scale`` (metres), not gpnet's prepared object frame;
+    widths are not stored (NaN).
 
 GPNet annotation layout (the released GPNet dataset's ``annotations/`` folder)
     ``candidate/<id>_c.npy`` (N, 3) centres (SIMULATOR convention, as released),
@@ -27,6 +39,25 @@ from gpnet.errors import FileFormatError
 from gpnet.grasp import CentreConvention, Grasps, read_acronym_h5, write_acronym_h5
 
 ACRONYM_SUCCESS = "flex/object_in_gripper"
+ACRONYM_GRIPPER_DEPTH = 0.1034                  # m, hand base -> centre between the pads, along +Z
+ACRONYM_TO_GPNET = np.diag([1.0, -1.0, -1.0])   # gpnet gripper axes in ACRONYM's gripper frame
+
+
+def acronym_to_gpnet_poses(transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ACRONYM Franka poses ``(N, 4, 4)`` object ← gripper (m) -> gpnet MIDPOINT centres
+    ``(N, 3)`` and rotations ``(N, 3, 3)`` in the same object frame (module docstring)."""
+    t = np.asarray(transforms, dtype=np.float64).reshape(-1, 4, 4)
+    rotations = t[:, :3, :3] @ ACRONYM_TO_GPNET
+    centres = t[:, :3, 3] + ACRONYM_GRIPPER_DEPTH * t[:, :3, 2]
+    return centres, rotations
+
+
+def gpnet_to_acronym_poses(grasps: Grasps) -> np.ndarray:
+    """Inverse of :func:`acronym_to_gpnet_poses`: ``(N, 4, 4)`` ACRONYM Franka poses."""
+    out = np.tile(np.eye(4), (len(grasps), 1, 1))
+    out[:, :3, :3] = grasps.rotations @ ACRONYM_TO_GPNET.T
+    out[:, :3, 3] = grasps.centres - ACRONYM_GRIPPER_DEPTH * out[:, :3, 2]
+    return out
 
 
 def record_grasps(record: ObjectRecord, scene: int | None = None) -> tuple[Grasps, np.ndarray]:
@@ -82,11 +113,27 @@ def _add_acronym_object_attrs(path: Path, record: ObjectRecord) -> None:
             obj.create_dataset("friction", data=float(record.object_attrs.get("friction", 0.5)))
 
 
+def _is_acronym_frame(path) -> bool:
+    """True for ACRONYM's own files (no gpnet ``centre_convention`` on ``grasps``)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return "grasps" in f and "centre_convention" not in f["grasps"].attrs
+    except OSError:
+        return False  # read_acronym_h5 names the problem
+
+
 def import_acronym(paths: list[str | os.PathLike]) -> dict[str, tuple[Grasps, np.ndarray]]:
-    """``{object_id: (grasps (object frame), success (N,) bool)}`` from ACRONYM-style files."""
+    """``{object_id: (grasps (object frame, gpnet's gripper frame), success (N,) bool)}``
+    from ACRONYM files (Franka frame, converted) or gpnet's ACRONYM-style export."""
     out = {}
     for path in paths:
         object_id, grasps, qualities = read_acronym_h5(path)
+        if _is_acronym_frame(path):
+            centres, rotations = acronym_to_gpnet_poses(grasps.matrices())  # read as stored
+            grasps = Grasps(centres, rotations, widths=grasps.widths, contacts=grasps.contacts, normals=grasps.normals,
+                            scores=grasps.scores, groups=grasps.groups)
         if ACRONYM_SUCCESS in qualities:
             success = np.asarray(qualities[ACRONYM_SUCCESS]) > 0
         elif "success" in qualities:

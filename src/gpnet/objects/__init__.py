@@ -1,6 +1,7 @@
 """Object ingestion: any mesh -> a simulation-ready object folder.
 
-Pipeline (one module each): :mod:`~gpnet.objects.loading` (read, repair, reject),
+Pipeline (one module each): :mod:`~gpnet.objects.loading` (read, strict clean-up, reject),
+:mod:`~gpnet.objects.repair` (repair what the clean-up refuses, with measured fidelity),
 :mod:`~gpnet.objects.normalise` (the seed's size rule, the object frame),
 :mod:`~gpnet.objects.physics` (mass, COM, inertia), :mod:`~gpnet.objects.decompose`
 (convex collision parts, cached), :mod:`~gpnet.objects.urdf` (file writers) and the façade
@@ -13,6 +14,7 @@ origin, axes of the source (see :mod:`gpnet.objects.prepare`).
 """
 
 from gpnet.objects.loading import load_mesh
+from gpnet.objects.repair import RepairResult, repair_solid
 from gpnet.objects.prepare import (
     ObjectConfig,
     PreparedObject,
@@ -28,10 +30,12 @@ __all__ = [
     "ObjectConfig",
     "PrepareResult",
     "PreparedObject",
+    "RepairResult",
     "load_mesh",
     "load_prepared",
     "prepare_batch",
     "prepare_object",
+    "repair_solid",
     "SynthObject",
     "synthesize",
     "synthesize_objects",

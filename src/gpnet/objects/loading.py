@@ -10,7 +10,10 @@ problem                   handling
 ========================  ==================================================================
 missing / not a file      rejected
 unknown suffix            rejected (supported: ``SUPPORTED_SUFFIXES``)
-unreadable bytes          rejected ("cannot be read as <format>")
+unreadable bytes          rejected ("cannot be read as <format> (...)"): an ``.stl`` must be
+                          binary STL (size 84 + 50 x its triangle count) or ASCII STL text,
+                          an ``.obj`` / ``.off`` text (UTF-8, or Latin-1 without control
+                          bytes); other formats are checked by their readers
 no faces                  rejected ("empty mesh")
 NaN / inf coordinates     rejected ("non-finite vertex coordinates")
 duplicate vertices        merged (exact coordinates)
@@ -21,8 +24,13 @@ small holes               filled with a fan around the hole centroid, when the h
                           perimeter is at most ``max_hole_fraction`` x the bounding-box
                           diagonal
 large holes / open sheet  rejected ("open surface ...")
+non-manifold edges        rejected ("open surface: edges shared by more than two faces ...")
 flat or zero volume       rejected ("zero volume ...")
 ========================  ==================================================================
+
+This is the strict clean-up. Object preparation goes further: what it rejects for holes,
+non-manifold edges, unwelded soup or overlapping bodies is repaired by
+:func:`gpnet.objects.repair.repair_solid` when a faithful repair exists.
 
 :func:`load_obj_groups` reads the ``o``/``g`` groups of an OBJ file as separate meshes: the
 GPNet training meshes are convex decompositions stored that way (one closed, convex group
@@ -71,17 +79,61 @@ def read_raw_mesh(path: str | Path) -> trimesh.Trimesh:
     data = path.read_bytes()
     if not data.strip():
         raise _fail(path, "empty mesh (the file is empty)")
+    data = _parsable_bytes(path, suffix, data)
     try:
         # A .gltf may reference buffers next to it, so it is opened by path.
         source = str(path) if suffix == ".gltf" else io.BytesIO(data)
         loaded = trimesh.load(source, file_type=suffix[1:], process=False, maintain_order=True, force=None)
     except Exception as exc:  # trimesh raises many types for garbage bytes
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if isinstance(exc, ImportError):  # an optional decoder trimesh reaches for on odd bytes
+            reason = "bytes that are not valid text"
+        else:
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise _fail(path, f"cannot be read as {suffix[1:].upper()} ({reason[:120]})") from None
     mesh = _flatten(loaded)
     if mesh is None or len(mesh.faces) == 0:
         raise _fail(path, "empty mesh (no triangles)")
     return mesh
+
+
+def _as_text(data: bytes) -> str | None:
+    """``data`` decoded as text (UTF-8, else Latin-1 for legacy 8-bit comments and names),
+    or None when it is binary (a NUL byte, or more than 1 % control characters)."""
+    if b"\x00" in data:
+        return None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        pass
+    control = np.frombuffer(data, dtype=np.uint8)
+    control = ((control < 0x09) | ((control > 0x0D) & (control < 0x20))).mean()
+    return data.decode("latin-1") if control <= 0.01 else None
+
+
+def _parsable_bytes(path: Path, suffix: str, data: bytes) -> bytes:
+    """Refuse bytes that cannot be the format (one :class:`MeshError` line naming ``path``)
+    before trimesh sees them; text formats are passed on as UTF-8.
+
+    A binary STL is recognised by its size (84 + 50 x the header's triangle count);
+    anything else named ``.stl`` must be ASCII STL text. OBJ and OFF must be text.
+    Other formats are checked by their readers.
+    """
+    kind = suffix[1:].upper()
+    if suffix == ".stl":
+        count = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+        if count >= 0 and 84 + 50 * count == len(data):
+            return data
+        text = _as_text(data)
+        if text is None or not text.lstrip().lower().startswith("solid"):
+            size = f"its header's {count} triangles need {84 + 50 * count} bytes" if count >= 0 else "shorter than an 84-byte header"
+            raise _fail(path, f"cannot be read as STL (not binary STL: {len(data)} bytes, {size}; not ASCII STL text either)")
+        return text.encode("utf-8")
+    if suffix in (".obj", ".off"):
+        text = _as_text(data)
+        if text is None:
+            raise _fail(path, f"cannot be read as {kind} (binary data, not {kind} text)")
+        return text.encode("utf-8")
+    return data
 
 
 def _flatten(loaded) -> trimesh.Trimesh | None:
@@ -154,14 +206,12 @@ def fill_small_holes(mesh: trimesh.Trimesh, max_perimeter: float) -> tuple[trime
     return filled, int(fill.sum()), largest_unfilled
 
 
-def repair_mesh(mesh: trimesh.Trimesh, name: str | Path = "mesh", max_hole_fraction: float = 0.5) -> trimesh.Trimesh:
-    """Repair ``mesh`` into a closed, outward-oriented volume, or raise :class:`MeshError`.
+def check_mesh_arrays(mesh: trimesh.Trimesh, name: str | Path = "mesh") -> float:
+    """Refuse input no repair can use; return the bounding-box diagonal (source units).
 
-    Steps: reject non-finite coordinates; merge duplicate vertices; drop degenerate and
-    duplicate faces and unreferenced vertices; reject flat meshes; fix winding; fill holes
-    whose perimeter is <= ``max_hole_fraction`` x bounding-box diagonal; reject what is
-    still open; orient outwards; reject zero volume. ``name`` only labels error messages.
-    Returns a new mesh (same units as the input).
+    Raises :class:`MeshError` for no faces, NaN/inf coordinates, face indices out of
+    range, all vertices coinciding, or all vertices in one plane (a flat mesh has no
+    volume to recover). The diagonal is over the vertices the faces use.
     """
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -179,8 +229,15 @@ def repair_mesh(mesh: trimesh.Trimesh, name: str | Path = "mesh", max_hole_fract
         raise _fail(name, "zero volume (all vertices coincide)")
     if extents.min() <= 1e-9 * diagonal:
         raise _fail(name, "zero volume (the mesh is flat: all vertices lie in a plane)")
+    return diagonal
 
-    work = trimesh.Trimesh(vertices, faces, process=False)
+
+def clean_mesh(mesh: trimesh.Trimesh, diagonal: float, name: str | Path = "mesh") -> trimesh.Trimesh:
+    """Merge duplicate vertices (exact), drop degenerate and duplicate faces and unused
+    vertices, make the winding consistent where the surface allows. No hole filling, no
+    orientation: the result may still be open or non-manifold. ``diagonal`` (source
+    units) scales the degenerate-area tolerance. Returns a new mesh."""
+    work = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), process=False)
     work.merge_vertices(merge_tex=True, merge_norm=True)
     f = work.faces
     repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
@@ -190,8 +247,22 @@ def repair_mesh(mesh: trimesh.Trimesh, name: str | Path = "mesh", max_hole_fract
     work.remove_unreferenced_vertices()
     if len(work.faces) == 0:
         raise _fail(name, "empty mesh (every face is degenerate)")
-
     trimesh.repair.fix_winding(work)
+    return work
+
+
+def repair_mesh(mesh: trimesh.Trimesh, name: str | Path = "mesh", max_hole_fraction: float = 0.5) -> trimesh.Trimesh:
+    """Repair ``mesh`` into a closed, outward-oriented volume, or raise :class:`MeshError`.
+
+    Steps: reject non-finite coordinates; merge duplicate vertices; drop degenerate and
+    duplicate faces and unreferenced vertices; reject flat meshes; fix winding; fill holes
+    whose perimeter is <= ``max_hole_fraction`` x bounding-box diagonal; reject what is
+    still open; orient outwards; reject zero volume. ``name`` only labels error messages.
+    Returns a new mesh (same units as the input). This is the strict clean-up:
+    :func:`gpnet.objects.repair.repair_solid` goes further for what it refuses.
+    """
+    diagonal = check_mesh_arrays(mesh, name)
+    work = clean_mesh(mesh, diagonal, name)
     if not work.is_watertight:
         work, _, largest = fill_small_holes(work, max_hole_fraction * diagonal)
         work.merge_vertices()

@@ -8,7 +8,8 @@ atomically (built under a temporary name, renamed when complete)::
     object.urdf    link "base": visual, collision, inertial, <contact> friction
     object.json    metadata: source path + sha256, scale, source->object transform,
                    volume, mass, COM, inertia, friction, parts, decomposition method and
-                   time, warnings, the resolved config, gpnet version
+                   time, the mesh repair and its fidelity, warnings, the resolved config,
+                   gpnet version
 
 **Object frame**: the normalised mesh with the centre of its axis-aligned bounding box
 at the origin, axes those of the source file (``p_object = scale * p_source +
@@ -19,9 +20,18 @@ groups that are each closed and convex (within ``convex_tolerance``) is taken to
 convex decomposition already: its groups become the collision parts as they are, and
 the visual mesh is their boolean union (manifold3d; their concatenation when the union
 fails).  A non-convex group is decomposed on its own; when the whole mesh is convex it
-stays one part.  A file of several closed bodies that touch or overlap (non-manifold
-once merged) is read as those bodies and handled the same way.  An in-memory mesh can bring its own convex parts the same way
+stays one part.  A file of several bodies that touch or overlap (non-manifold once
+merged), or whose bodies are open one by one, is read as those bodies (each closed alone)
+and handled the same way.  An in-memory mesh can bring its own convex parts the same way
 (``parts=``; the synthetic objects of :mod:`gpnet.objects.synth` do).
+
+**Repair** (:mod:`gpnet.objects.repair`): a mesh the strict clean-up refuses (non-manifold,
+open, unwelded soup) or that holds overlapping closed bodies is repaired -- weld, hole
+filling, duplicate-face removal, boolean union, or a voxel remesh -- and refused only when
+no repair is faithful (volume IoU >= ``repair_min_iou`` and no input surface farther than
+``repair_max_hausdorff`` x the bounding-box diagonal from the result).  object.json's
+``repair`` block names the method, the clean-up's reason, and the fidelity (Hausdorff
+distances in metres, object frame; IoU); ``{"method": "none"}`` when the clean-up sufficed.
 
 An object folder whose object.json has the same source sha256, config and layout
 version is not rebuilt (:func:`prepare` reports it as skipped).
@@ -48,6 +58,7 @@ from gpnet.objects.decompose import DECOMPOSITION_METHODS, decompose, is_convex
 from gpnet.objects.loading import SUPPORTED_SUFFIXES, load_obj_groups, read_raw_mesh, repair_mesh
 from gpnet.objects.normalise import SCALE_POLICIES, NormalisationWarning, apply_similarity, normalise_mesh, transform_matrix
 from gpnet.objects.physics import mass_properties
+from gpnet.objects.repair import MAX_HAUSDORFF, MIN_IOU, VOXELS, RepairResult, repair_solid, union_meshes
 from gpnet.objects.urdf import obj_text, urdf_text
 
 LAYOUT_VERSION = 1
@@ -65,7 +76,11 @@ class ObjectConfig(StageConfig):
     "auto" | "vhacd" | "coacd" | "none"; convex_tolerance: metres a part may deviate
     from its hull and still count as convex; vhacd_resolution / coacd_threshold: method
     parameters; max_parts: most CoACD hulls per mesh; keep_convex_groups: use an OBJ's convex groups as the parts;
-    max_hole_fraction: largest hole perimeter filled, as a fraction of the bbox diagonal.
+    max_hole_fraction: largest hole perimeter the strict clean-up fills, as a fraction of the bbox
+    diagonal; repair: repair what the clean-up refuses (false: refuse it);
+    repair_max_hausdorff: largest input-to-repair Hausdorff distance, as a fraction of the bbox
+    diagonal; repair_min_iou: smallest volume IoU of a repair with its input; repair_voxels:
+    voxel-remesh cells along the longest side (see :mod:`gpnet.objects.repair`).
     """
 
     density: float = 2000.0
@@ -83,6 +98,10 @@ class ObjectConfig(StageConfig):
     max_parts: int = 32
     keep_convex_groups: bool = True
     max_hole_fraction: float = 0.5
+    repair: bool = True
+    repair_max_hausdorff: float = MAX_HAUSDORFF
+    repair_min_iou: float = MIN_IOU
+    repair_voxels: int = VOXELS
 
     def validate(self) -> None:
         owner = "ObjectConfig"
@@ -102,6 +121,12 @@ class ObjectConfig(StageConfig):
         require(isinstance(self.max_parts, int) and not isinstance(self.max_parts, bool) and self.max_parts >= 1, owner,
                 f"max_parts must be an integer >= 1, got {self.max_parts!r}")
         require(isinstance(self.keep_convex_groups, bool), owner, "keep_convex_groups must be true or false")
+        require(isinstance(self.repair, bool), owner, "repair must be true or false")
+        require_positive(owner, repair_max_hausdorff=self.repair_max_hausdorff)
+        require(0.0 <= self.repair_min_iou <= 1.0, owner, f"repair_min_iou must be in [0, 1], got {self.repair_min_iou!r}")
+        require(isinstance(self.repair_voxels, int) and not isinstance(self.repair_voxels, bool)
+                and 8 <= self.repair_voxels <= 512, owner,
+                f"repair_voxels must be an integer in [8, 512], got {self.repair_voxels!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -213,25 +238,22 @@ def _already_prepared(folder: Path, sha256: str, config: ObjectConfig) -> bool:
 
 def _union(parts: list[trimesh.Trimesh]) -> tuple[trimesh.Trimesh, str]:
     """Boolean union (closed, no double-counted overlaps), else the concatenation."""
-    if len(parts) == 1:
-        return parts[0].copy(), "single"
-    try:
-        union = trimesh.boolean.union(parts, engine="manifold")
-        if union.is_watertight and union.volume > 0:
-            return union, "union"
-    except Exception:  # manifold3d missing or failing: fall back to overlapping bodies
-        pass
-    return trimesh.util.concatenate(parts), "concatenation"
+    return union_meshes(parts)
+
+
+def _repair(mesh: trimesh.Trimesh, name, config: ObjectConfig) -> RepairResult:
+    return repair_solid(mesh, name, max_hole_fraction=config.max_hole_fraction, max_hausdorff=config.repair_max_hausdorff,
+                        min_iou=config.repair_min_iou, voxels=config.repair_voxels, enabled=config.repair)
 
 
 def _source_geometry(source: Path | trimesh.Trimesh, name: str, config: ObjectConfig, parts=None):
-    """(visual mesh in source units, convex-group parts or None, input kind)."""
+    """(visual mesh in source units, convex-group parts or None, input kind, RepairResult)."""
     if isinstance(source, trimesh.Trimesh):
-        visual = repair_mesh(source, name, config.max_hole_fraction)
+        repaired = _repair(source, name, config)
         if parts and config.keep_convex_groups:
             groups = [repair_mesh(p, f"{name} (part {k})", config.max_hole_fraction) for k, p in enumerate(parts)]
-            return visual, groups, "mesh+parts"
-        return visual, None, "mesh"
+            return repaired.mesh, groups, "mesh+parts", repaired
+        return repaired.mesh, None, "mesh", repaired
     if config.keep_convex_groups and source.suffix.lower() == ".obj":
         groups = load_obj_groups(source)
         if len(groups) > 1:
@@ -241,24 +263,13 @@ def _source_geometry(source: Path | trimesh.Trimesh, name: str, config: ObjectCo
                 repaired = None
             if repaired is not None:
                 visual, how = _union(repaired)
-                return visual, repaired, f"obj-groups ({how})"
-    raw = read_raw_mesh(source)
-    try:
-        return repair_mesh(raw, source, config.max_hole_fraction), None, "mesh"
-    except MeshError as error:
-        # Closed bodies that touch or overlap (sharing vertices after merging) make
-        # non-manifold edges; repair each body as stored and unite them instead.
-        if "non-manifold" not in str(error):
-            raise
-        bodies = raw.split(only_watertight=False)
-        if len(bodies) < 2:
-            raise
-        try:
-            repaired = [repair_mesh(b, f"{source} (body {k})", config.max_hole_fraction) for k, b in enumerate(bodies)]
-        except MeshError:
-            raise error from None
-        visual, how = _union(repaired)
-        return visual, (repaired if config.keep_convex_groups else None), f"bodies ({how})"
+                return visual, repaired, f"obj-groups ({how})", RepairResult(visual, "none")
+    result = _repair(read_raw_mesh(source), source, config)
+    if result.method == "bodies":
+        # The bodies as stored (e.g. closed parts that touch, non-manifold once merged),
+        # each made closed alone and then united; they are the parts' starting point.
+        return result.mesh, (result.bodies if config.keep_convex_groups else None), f"bodies ({result.united})", result
+    return result.mesh, None, "mesh", result
 
 
 def _collision_parts(visual: trimesh.Trimesh, groups: list[trimesh.Trimesh] | None, config: ObjectConfig, cache_dir):
@@ -324,7 +335,7 @@ def prepare(
     if not force and _already_prepared(folder, sha256, config):
         return PrepareResult(load_prepared(folder), skipped=True, seconds=time.perf_counter() - start, decomposition_seconds=0.0)
 
-    visual_src, groups_src, input_kind = _source_geometry(source, source_name, config, parts)
+    visual_src, groups_src, input_kind, repair = _source_geometry(source, source_name, config, parts)
     visual, scale, translation, warning = normalise_mesh(
         visual_src, config.min_side, config.max_side, config.scale_policy, config.side_margin
     )
@@ -355,6 +366,7 @@ def prepare(
         "friction": {"lateral": config.friction, "spinning": config.spinning_friction, "rolling": config.rolling_friction},
         "visual": {"vertices": int(len(visual.vertices)), "faces": int(len(visual.faces)), "watertight": bool(visual.is_watertight)},
         "collision": {"parts": len(parts), "method": method, "seconds": decomposition_seconds, "cached": bool(cached)},
+        "repair": repair.as_dict(scale, config.repair_max_hausdorff, config.repair_min_iou),
         "warnings": warning_list,
         "config": config.to_dict(),
     }
