@@ -214,8 +214,9 @@ def test_reference_subset_agrees(shared_dir):
     rows = stratified_rows(read_reference(shared_dir), {0: 22, 1: 10, 2: 10, 3: 6, 5: 12})
     reference = np.array([int(r["status"]) for r in rows])
     ours = run_reference(shared_dir, rows)
-    same_success = np.mean((ours == 0) == (reference == 0))
-    assert same_success >= 0.95, agreement_report(reference, ours)
+    # measured: every one of these 60 statuses is the original's (the 4 of 2,400 that
+    # differ are not among them; test_reference_all_grasps_agree checks those)
+    np.testing.assert_array_equal(ours, reference, err_msg=agreement_report(reference, ours))
     # collisions are decided after one step: they must match exactly
     collisions = np.isin(reference, [1, 2])
     np.testing.assert_array_equal(ours[collisions], reference[collisions])
