@@ -308,3 +308,25 @@ def test_ray_cluster_with_a_killed_worker_gives_the_local_dataset(meshes, refere
     assert manifest_content(out) == manifest_content(reference)
     assert {p.name: p.stat().st_mtime_ns for p in (out / "objects").glob("*.h5") if p.name in before} == before
     assert [p for p in out.rglob("*") if ".tmp" in p.name] == []
+
+
+def test_manifest_ignores_a_workers_temporary_file_and_a_damaged_header(meshes, reference, tmp_path):
+    """A worker's half-written temporary object file (what a kill leaves, or what another
+    worker is writing while the manifest is rebuilt) is not read as an object, and a
+    damaged object file is one DatasetError, then regenerated."""
+    copy = tmp_path / "copy"
+    shutil.copytree(reference, copy)
+    good = (copy / "objects" / "can-s0-000.h5").read_bytes()
+    (copy / "objects" / ".can-s0-001.h5.k2j3.tmp.h5").write_bytes(good[:5000])  # truncated mid-write
+    writer_manifest = generate_dataset([meshes], copy, tiny_config())
+    assert writer_manifest["run"]["generated"] == 0 and sorted(writer_manifest["objects"]) == sorted(
+        p.stem for p in (reference / "objects").glob("*.h5"))
+    damaged = copy / "objects" / "can-s0-000.h5"
+    damaged.write_bytes(good[:2048] + bytes(len(good) - 2048))  # header block intact, the rest zeroed
+    from gpnet.data.records import read_header
+
+    with pytest.raises(DatasetError, match="can-s0-000.h5"):
+        read_header(damaged)
+    manifest = generate_dataset([meshes], copy, tiny_config())
+    assert manifest["run"]["generated"] == 1 and not manifest["failed"]
+    assert object_bytes(copy) == object_bytes(reference)

@@ -144,6 +144,8 @@ class DatasetWriter:
 
         objects = {}
         for path in sorted(self.objects_dir.glob("*.h5")):
+            if path.name.startswith("."):  # a worker's temporary file, being written (or left by a kill)
+                continue
             try:
                 header = read_header(path)
             except DatasetError:

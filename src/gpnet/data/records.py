@@ -135,9 +135,9 @@ def _open(path: Path):
         raise DatasetError(f"{path}: no such dataset file")
     try:
         handle = h5py.File(path, "r")
-    except OSError as exc:
+        version = handle.attrs.get("schema_version")
+    except (OSError, RuntimeError) as exc:  # not HDF5, truncated, or a damaged header
         raise DatasetError(f"{path}: corrupt or not an HDF5 file ({exc})") from None
-    version = handle.attrs.get("schema_version")
     version = int(version) if isinstance(version, (int, np.integer)) else version
     if version != SCHEMA_VERSION:
         handle.close()
@@ -160,6 +160,8 @@ def read_header(path: str | os.PathLike) -> dict[str, Any]:
                     "engine": _engine(f)}
         except KeyError as exc:
             raise DatasetError(f"{path}: missing attribute {exc}") from None
+        except (OSError, RuntimeError, ValueError) as exc:  # HDF5 errors in a damaged file's headers
+            raise DatasetError(f"{path}: corrupt object file ({exc})") from None
 
 
 def read_record(path: str | os.PathLike, with_images: bool = True) -> ObjectRecord:
