@@ -294,3 +294,24 @@ def test_vectorised_equals_naive_for_other_pyramids(num_facets, soft_finger):
     np.testing.assert_allclose(fast, ferrari_canny_naive(contacts, normals, 0.6, com, **kwargs), rtol=1e-8, atol=1e-11)
     if not soft_finger:
         assert np.all(fast == -1.0)  # two hard contacts cannot resist torque about their axis
+
+
+def test_repeated_grasps_are_evaluated_once_with_the_same_result(rng):
+    """The pitches of one contact pair share contacts and normals: ε is computed once per
+    distinct grasp, bit for bit what a one-by-one evaluation gives."""
+    import importlib
+    from unittest import mock
+
+    fc = importlib.import_module("gpnet.quality.ferrari_canny")  # the module (the package exports the function)
+
+    c1 = rng.normal(size=(6, 3)) * 0.02
+    contacts = np.stack([c1, -c1], axis=1)
+    normals = contacts / np.linalg.norm(contacts, axis=2, keepdims=True)
+    repeat = np.repeat(np.arange(6), 4)  # 4 "pitches" per pair
+    with mock.patch.object(fc, "_epsilon_of_points", wraps=fc._epsilon_of_points) as hull:
+        together = fc.ferrari_canny(contacts[repeat], normals[repeat], 0.5, np.zeros(3))
+    assert hull.call_count == 6
+    one_by_one = np.array([fc.ferrari_canny(contacts[[i]], normals[[i]], 0.5, np.zeros(3))[0] for i in repeat])
+    np.testing.assert_array_equal(together, one_by_one)
+    assert (together > 0).any()
+    assert fc.ferrari_canny(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), 0.5, np.zeros(3)).shape == (0,)

@@ -210,12 +210,18 @@ def ferrari_canny(contacts, normals, friction, mass_center, torque_scale=None,
         contacts, normals, friction, mass_center, torque_scale, num_facets)
     wrenches = np.ascontiguousarray(_wrenches(contacts, normals, friction, mass_center, scale, num_facets,
                                               soft_finger))
-    tolerances = (_FACET_CHECK_TOLERANCE * np.maximum(1.0, np.abs(wrenches).max(axis=(1, 2), initial=0.0))).tolist()
-    # one Qhull call per grasp is the irreducible cost; everything else is batched above
-    out = np.empty(len(wrenches))
-    for i, (points, tolerance) in enumerate(zip(wrenches, tolerances)):
-        out[i] = _epsilon_of_points(points, tolerance)
-    return out
+    if len(wrenches) == 0:
+        return np.empty(0)
+    # grasps with the same wrench points (the pitches of one contact pair share contacts and
+    # normals) have the same ε: one Qhull call per distinct grasp, the irreducible cost
+    _, first, inverse = np.unique(wrenches.reshape(len(wrenches), -1), axis=0, return_index=True,
+                                  return_inverse=True)
+    distinct = wrenches[first]
+    tolerances = (_FACET_CHECK_TOLERANCE * np.maximum(1.0, np.abs(distinct).max(axis=(1, 2), initial=0.0))).tolist()
+    epsilon = np.empty(len(distinct))
+    for i, (points, tolerance) in enumerate(zip(distinct, tolerances)):
+        epsilon[i] = _epsilon_of_points(points, tolerance)
+    return epsilon[inverse.reshape(-1)]
 
 
 # ----------------------------------------------------------------------------- naive twin
