@@ -149,7 +149,6 @@ class MujocoSeedRunner:
         self.finger_of_geom = np.full(m.ngeom, -1)
         for k, b in enumerate(self.finger_bodies):
             self.finger_of_geom[geom_body == b] = k
-        self.object_qpos = int(m.jnt_qposadr[m.body_jntadr[self.object_body]])
         self.gripper_qpos = int(m.jnt_qposadr[m.body_jntadr[self.gripper_body]])
         self.finger_qpos = [int(m.jnt_qposadr[m.body_jntadr[b]]) for b in self.finger_bodies]
         self.object_dof = int(m.jnt_dofadr[m.body_jntadr[self.object_body]])
@@ -206,27 +205,27 @@ class MujocoSeedRunner:
         pose[:3, 3] = self.data.xpos[body]
         return pose
 
-    def _place_state(self, pose: np.ndarray) -> np.ndarray:
-        """The start state with the gripper's free joint at ``pose`` and the fingers open."""
+    def _place_state(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+        """The start state with the gripper's free joint at ``position`` ``(3,)`` (m, world),
+        ``quaternion`` ``(4,)`` (w, x, y, z), and the fingers open."""
         state = self.start_state.copy()
         q = self._qpos_at + self.gripper_qpos
-        state[q:q + 3] = pose[:3, 3]
-        state[q + 3:q + 7] = matrix_to_quaternion(pose[:3, :3])
+        state[q:q + 3] = position
+        state[q + 3:q + 7] = quaternion
         for f in self.finger_qpos:
             state[self._qpos_at + f] = 0.0
         return state
 
-    def _load(self, state: np.ndarray, target: np.ndarray | None = None) -> None:
+    def _load(self, state: np.ndarray, target: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Set the data to ``state`` and compute positions and contacts; with ``target``
-        (``(4, 4)``, the gripper's carrying target at that moment, which is not part of the
-        state) also the constraint forces, with the fingers driven closed."""
+        (position ``(3,)``, quaternion ``(4,)``: the gripper's carrying target at that moment,
+        which is not part of the state) also the constraint forces, the fingers driven closed."""
         mj, m, d = self._mj, self.model, self.data
         mj.mj_setState(m, d, state, self.state_spec)
         d.qacc_warmstart[:] = 0.0  # not part of the state: the same start for every trial
         mj.mj_fwdPosition(m, d)
         if target is not None:
-            d.mocap_pos[self.mocap] = target[:3, 3]
-            d.mocap_quat[self.mocap] = matrix_to_quaternion(target[:3, :3])
+            d.mocap_pos[self.mocap], d.mocap_quat[self.mocap] = target
             d.ctrl[:] = self.spec.closing_speed
             mj.mj_fwdPosition(m, d)  # the weld's error depends on the target
             mj.mj_fwdVelocity(m, d)
@@ -380,7 +379,7 @@ class MujocoSeedRunner:
 
         # close: one batched rollout, the gripper target at the grasp pose
         quats = matrix_to_quaternion(poses[placed, :3, :3])
-        starts = np.stack([self._place_state(poses[i]) for i in placed])
+        starts = np.stack([self._place_state(poses[i, :3, 3], quat) for i, quat in zip(placed, quats)])
         s_close = self._closing_steps
         closing = self._rollout(starts, np.repeat(poses[placed, None, :3, 3], s_close, axis=1),
                                 np.repeat(quats[:, None], s_close, axis=1))
@@ -393,7 +392,7 @@ class MujocoSeedRunner:
                 continue
             end = closing[row, -1]
             opening[i] = self._opening(end)
-            self._load(end, poses[i])
+            self._load(end, (poses[i, :3, 3], quats[row]))
             points, forces = self._finger_contacts()
             if not (len(points[0]) and len(points[1])):
                 outcome[i] = Outcome.UNTOUCHED
