@@ -20,6 +20,22 @@ Averages are plain means over objects.  An object with ground truth but no predi
 scores 0 on both and is listed; an object with no positives scores success 0 (nothing can
 match), its coverage is undefined (NaN) and it is left out of the coverage mean and listed.
 Predictions for an object the ground truth does not know are an error.
+
+Against GPNet's own rule-based evaluation (``test.py`` with
+``tools/coverage_vs_precision.py`` in Gorilla-Lab-SCUT/GPNet): the same thresholds
+(centres 0.025 m, orientations 30°), the same top-k rule (``gpnet-rule``) and the same
+plain mean over objects; it differs in four places, each a choice made here:
+
+* GPNet tests ``distance < threshold``, this module ``<=`` (equal only on ties);
+* GPNet's orientation distance is the plain quaternion angle ``2 arccos |q1 · q2|``: a grasp
+  and its 180° twin about Z do not match; here they do unless ``RuleConfig.symmetric`` is
+  false (the two poses put the same fingers on the same contacts);
+* GPNet compares the centres of its files, which are SIMULATOR centres (0.015 m along each
+  grasp's own Z from the contacts' midpoint); here MIDPOINT centres are compared, so two
+  grasps on the same contacts match whatever their approach (the distance differs by at
+  most ``2 · 0.015 · sin(θ/2)`` for an orientation difference θ, 7.8 mm at 30°);
+* GPNet skips an object that has no prediction (it leaves the mean); here it scores 0 and
+  is listed, so a planner cannot raise its mean by giving up on hard objects.
 """
 
 from __future__ import annotations
