@@ -38,7 +38,30 @@ class StageConfig:
     """Base class of stage configs: validation, dict and JSON round trips."""
 
     def __post_init__(self) -> None:
+        self._check_nested()
         self.validate()
+
+    @classmethod
+    def _nested_fields(cls) -> dict[str, type]:
+        """``{field: StageConfig subclass}`` of the fields holding a nested stage config."""
+        cached = cls.__dict__.get("_nested_cache")
+        if cached is None:
+            try:
+                hints = typing.get_type_hints(cls)
+            except Exception:  # an unresolvable annotation: nothing to check
+                hints = {}
+            cached = {f.name: hints[f.name] for f in dataclasses.fields(cls)
+                      if isinstance(hints.get(f.name), type) and issubclass(hints[f.name], StageConfig)}
+            setattr(cls, "_nested_cache", cached)
+        return cached
+
+    def _check_nested(self) -> None:
+        """A nested stage config must be one (``"sampling": null`` in a JSON file is not)."""
+        for name, kind in self._nested_fields().items():
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                raise ConfigError(f"{type(self).__name__}: {name} must be a mapping of {kind.__name__} settings, "
+                                  f"got {'null' if value is None else type(value).__name__}")
 
     def validate(self) -> None:  # overridden by stages; the base has nothing to check
         """Raise :class:`ConfigError` naming the first invalid field."""
@@ -106,3 +129,19 @@ def require_non_negative(owner: str, **values: float) -> None:
     for name, value in values.items():
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         require(ok and math.isfinite(value) and value >= 0, owner, f"{name} must be >= 0, got {value!r}")
+
+
+def size_text(n_bytes: float) -> str:
+    """``"41.6 GB"`` / ``"52 MB"``: a memory or disk estimate for a message."""
+    return f"{n_bytes / 1e9:,.1f} GB" if n_bytes >= 1e8 else f"{n_bytes / 1e6:,.0f} MB"
+
+
+def duration_text(seconds: float) -> str:
+    """``"12 s"`` / ``"7 minutes"`` / ``"1.1 hours"`` / ``"4,630 days"``: a time estimate for a message."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:,.0f} minutes"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:,.1f} hours"
+    return f"{seconds / 86400:,.0f} days"

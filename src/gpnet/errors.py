@@ -26,3 +26,9 @@ class MeshError(GpnetError):
 
 class FileFormatError(GpnetError):
     """A file does not follow its documented format (message names file and line)."""
+
+
+class OutputError(GpnetError):
+    """An output path cannot be written: it is of another kind (a file where a folder is
+    wanted, or the reverse), a device or other special file, or a non-empty folder that is
+    not this command's own output (see :mod:`gpnet.io.outputs`)."""

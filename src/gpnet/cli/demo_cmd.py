@@ -34,6 +34,9 @@ TOP_K = (10, 30, 50, 100)
 #: Bundled objects written by default: one of each synthetic category.
 DEFAULT_COUNT = 7
 DEFAULT_OBJECT = "mug-s0-000"
+#: What a demo folder holds (module docstring): such a folder is replaced by the next demo.
+DEMO_ENTRIES = ("sources", "objects", "scenes", "grasps.txt", "grasps.h5", "simulated.h5", "*.png", "*_cloud.npy",
+                "summary.json")
 
 
 def demo_object(object_id: str, sources: Path, out: Path, *, checkpoint, view: int, seed: int, view_config,
@@ -156,9 +159,14 @@ def demo(
     png: bool = typer.Option(True, "--png/--no-png", help="Draw OUT/<id>.png."),
     device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
     threads: int = typer.Option(0, "--threads", min=0, help="torch CPU threads (0: torch's default)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder that "
+                                   "is not a demo folder (an earlier demo folder is always replaced)."),
 ) -> None:
     """Run the shipped checkpoint on a held-out bundled object (no download): prepare, render,
-    predict, simulate the best grasps, print success@k % and draw them."""
+    predict, simulate the best grasps, print success@k % and draw them.
+
+    OUT is replaced: an earlier demo folder there is moved aside and deleted once the new one
+    is complete (put back if the run fails); a run that fails leaves nothing new behind."""
     import numpy as np
 
     from gpnet.errors import InputError
@@ -171,61 +179,69 @@ def demo(
     from gpnet.objects.synth import synth_object_id
     from gpnet.render import ViewConfig
 
-    if view < 0:
-        raise InputError(f"--view must be >= 0, got {view}")
+    from gpnet.render.views import MAX_VIEWS
+
+    if not 0 <= view < MAX_VIEWS:
+        raise InputError(f"--view must be in 0..{MAX_VIEWS - 1}, got {view}")
     check_choice(engine, "seed")
     if threads:
         import torch
 
         torch.set_num_threads(threads)
+    from gpnet.cli.objects_cmd import check_object_count
+    from gpnet.io.outputs import made_of, output_folder
+
+    check_object_count(count)
     available = [synth_object_id(category, 0, index) for category, index in bundled_plan(count)]
     ids = available if all_objects else [object_id]
     if not all_objects and object_id not in available:
         raise InputError(f"--object-id {object_id!r} is not among the {count} bundled objects "
                          f"({', '.join(available[:8])}{', ...' if count > 8 else ''}); raise --count?")
     load_model(checkpoint, device)  # a missing checkpoint fails before any work
-    sources = bundled_objects(out / "sources", count=count, seed=0)
-    view_config = ViewConfig(width=width, height=height)
+    view_config = ViewConfig(width=width, height=height)  # bad settings fail before --out is touched
     predict_config = PredictConfig(max_grasps=max_grasps, score_threshold=score_threshold)
-    results = []
-    for oid in ids:
-        typer.echo(f"{oid}: prepare, stable pose, render view {view}, predict"
-                   + (f", simulate {sim_grasps}" if sim_grasps else ""))
-        results.append(demo_object(oid, sources, out, checkpoint=checkpoint, view=view, seed=seed,
-                                   view_config=view_config, predict_config=predict_config, sim_grasps=sim_grasps,
-                                   seed_protocol=seed_protocol, device=device, engine=engine))
-    grasps = {r["row"]["object_id"]: r["grasps"] for r in results}
-    write_grasp_sets(out / "grasps.txt", grasps)
-    write_grasp_sets(out / "grasps.h5", grasps)
-    simulated = {r["row"]["object_id"]: r["simulated"] for r in results if len(r["simulated"])}
-    if simulated:
-        write_grasp_sets(out / "simulated.h5", simulated,
-                         {oid: {"outcome": np.asarray(r["outcome"], np.int64)}
-                          for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]},
-                         attrs=outcome_names_attrs(protocol_spec("gpnet").names))
-    for r in results:
-        oid = r["row"]["object_id"]
-        np.save(out / f"{oid}_cloud.npy", r["points"])
-        if png:
-            from gpnet.viz.markers import outcome_colours, outcome_legend, score_colours
-            from gpnet.viz.render_png import render_grasps_png
+    with output_folder(out, overwrite=overwrite, own=made_of(*DEMO_ENTRIES), what="a demo folder",
+                       hint="pass --overwrite to replace it", replace=True):
+        sources = bundled_objects(out / "sources", count=count, seed=0)
+        results = []
+        for oid in ids:
+            typer.echo(f"{oid}: prepare, stable pose, render view {view}, predict"
+                       + (f", simulate {sim_grasps}" if sim_grasps else ""))
+            results.append(demo_object(oid, sources, out, checkpoint=checkpoint, view=view, seed=seed,
+                                       view_config=view_config, predict_config=predict_config, sim_grasps=sim_grasps,
+                                       seed_protocol=seed_protocol, device=device, engine=engine))
+        grasps = {r["row"]["object_id"]: r["grasps"] for r in results}
+        write_grasp_sets(out / "grasps.txt", grasps)
+        write_grasp_sets(out / "grasps.h5", grasps)
+        simulated = {r["row"]["object_id"]: r["simulated"] for r in results if len(r["simulated"])}
+        if simulated:
+            write_grasp_sets(out / "simulated.h5", simulated,
+                             {oid: {"outcome": np.asarray(r["outcome"], np.int64)}
+                              for r in results if len(r["simulated"]) for oid in [r["row"]["object_id"]]},
+                             attrs=outcome_names_attrs(protocol_spec("gpnet").names))
+        for r in results:
+            oid = r["row"]["object_id"]
+            np.save(out / f"{oid}_cloud.npy", r["points"])
+            if png:
+                from gpnet.viz.markers import outcome_colours, outcome_legend, score_colours
+                from gpnet.viz.render_png import render_grasps_png
 
-            if len(r["simulated"]):
-                shown, colours, how = r["simulated"], outcome_colours(r["outcome"]), "simulated outcome"
-                legend = outcome_legend(r["outcome"], protocol_spec("gpnet").names)
-            else:
-                shown, colours, how = r["grasps"], score_colours(r["grasps"].scores), "score"
-                legend = None
-            picture = out / ("grasps.png" if len(results) == 1 else f"{oid}.png")
-            render_grasps_png(picture, shown, colours, mesh=r["mesh"], points=r["points"],
-                              title=f"{oid}: best {min(len(shown), 50)} grasps, coloured by {how}", legend=legend)
-            r["row"]["png"] = str(picture)
-    rows = [r["row"] for r in results]
-    write_json(out / "summary.json", {"checkpoint": str(checkpoint) if checkpoint else "shipped", "view": view,
-                                      "seed": seed, "top_k_percent": list(TOP_K), "objects": rows})
-    _print_table(rows, seed_protocol, sim_grasps)
-    typer.echo(f"grasps: {out / 'grasps.txt'}, {out / 'grasps.h5'}"
-               + (f"; picture(s): {', '.join(r['png'] for r in rows)}" if png else "") + f"; summary: {out / 'summary.json'}")
+                if len(r["simulated"]):
+                    shown, colours, how = r["simulated"], outcome_colours(r["outcome"]), "simulated outcome"
+                    legend = outcome_legend(r["outcome"], protocol_spec("gpnet").names)
+                else:
+                    shown, colours, how = r["grasps"], score_colours(r["grasps"].scores), "score"
+                    legend = None
+                picture = out / ("grasps.png" if len(results) == 1 else f"{oid}.png")
+                render_grasps_png(picture, shown, colours, mesh=r["mesh"], points=r["points"],
+                                  title=f"{oid}: best {min(len(shown), 50)} grasps, coloured by {how}", legend=legend)
+                r["row"]["png"] = str(picture)
+        rows = [r["row"] for r in results]
+        write_json(out / "summary.json", {"checkpoint": str(checkpoint) if checkpoint else "shipped", "view": view,
+                                          "seed": seed, "top_k_percent": list(TOP_K), "objects": rows})
+        _print_table(rows, seed_protocol, sim_grasps)
+        typer.echo(f"grasps: {out / 'grasps.txt'}, {out / 'grasps.h5'}"
+                   + (f"; picture(s): {', '.join(r['png'] for r in rows)}" if png else "") + f"; summary: {out / 'summary.json'}")
 
 
 def register(app: typer.Typer) -> None:

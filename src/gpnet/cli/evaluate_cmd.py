@@ -69,7 +69,10 @@ def evaluate(
     top_k: List[float] = typer.Option([10, 30, 50, 100], "--top-k", help="k levels in percent (repeatable)."),
     top_k_rule: Optional[str] = typer.Option(None, "--top-k-rule", help=_TOP_K_RULE_HELP),
     max_sim_grasps: int = typer.Option(0, help="Simulate at most this many top-ranked predictions per object (0 = all)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here (report.md, CSV, PNG plots)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here (report.md, CSV, PNG plots; "
+                                       "an earlier report there is replaced atomically)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder that "
+                                   "is not a report."),
 ) -> None:
     """Evaluate predicted grasps: rule-based and/or simulated success@k% (and coverage@k%)."""
     from gpnet.errors import InputError
@@ -82,13 +85,23 @@ def evaluate(
 
     if (data is None) == (objects is None):
         raise InputError("give exactly one of --data DATASET or --objects DIR")
+    if split is not None:
+        from gpnet.data.splits import check_split_name
+
+        if data is None:
+            raise InputError("--split chooses objects of a --data DATASET; with --objects every object is evaluated")
+        check_split_name(split)
     if not rule and not sim:
         rule = True
     ks = tuple(sorted(top_k))
     rules = {"top_k_rule": top_k_rule} if top_k_rule else {}
     sim_config = SimEvalConfig(protocol=protocol, engine=engine, top_k_percent=ks, max_grasps_per_object=max_sim_grasps,
                                **rules) if sim else None  # a bad --engine/--protocol/--top-k-rule fails first
+    rule_config = RuleConfig(centre_threshold=centre_threshold, angle_threshold_deg=angle_threshold,
+                             symmetric=not no_symmetry, top_k_percent=ks, **rules) if rule else None
     preds = load_predictions(predictions)
+    if out is not None:
+        _check_report_folder(out, overwrite)  # after the settings and predictions, before any work
     object_ids = list_mesh_ids(objects) if objects is not None else None
     inputs = {"predictions": str(predictions), "data" if data else "objects": str(data or objects)}
     rule_result = sim_result = None
@@ -97,9 +110,7 @@ def evaluate(
             raise InputError("rule-based evaluation with --objects needs --ground-truth FILE")
         gt = _ground_truth(data, split, ground_truth, object_ids)
         source = str(objects if objects is not None else data)
-        config = RuleConfig(centre_threshold=centre_threshold, angle_threshold_deg=angle_threshold,
-                            symmetric=not no_symmetry, top_k_percent=ks, **rules)
-        rule_result = evaluate_rule(preds, gt, config, source=source)
+        rule_result = evaluate_rule(preds, gt, rule_config, source=source)
         if ground_truth is not None:
             inputs["ground_truth"] = str(ground_truth)
         _print_means(f"rule-based, {len(rule_result.objects)} objects", ks,
@@ -127,10 +138,19 @@ def evaluate(
         _print_means(f"simulated ({protocol} protocol, {engine}), {len(sim_result.objects)} objects", ks,
                      {"sim success %": sim_result.mean_success().tolist()})
     if out is not None:
-        report = write_report(out, title="gpnet evaluation", rule=rule_result, sim=sim_result, inputs=inputs)
-        if sim_result is not None:
-            _write_simulated(out / "simulated.h5", preds, sim_result)
+        extra = None if sim_result is None else (lambda folder: _write_simulated(folder / "simulated.h5", preds,
+                                                                                 sim_result))
+        report = write_report(out, title="gpnet evaluation", rule=rule_result, sim=sim_result, inputs=inputs,
+                              extra=extra)
         typer.echo(f"report: {report}")
+
+
+def _check_report_folder(out: Path, overwrite: bool) -> None:
+    """A report folder (report.md) is replaced; any other non-empty folder only with --overwrite."""
+    from gpnet.io.outputs import check_output_folder, holds
+
+    check_output_folder(out, overwrite=overwrite, own=holds("report.md"), what="a gpnet report",
+                        hint="pass --overwrite to replace it")
 
 
 def _write_simulated(path: Path, predictions, sim_result) -> None:
@@ -187,6 +207,8 @@ def benchmark_planners(
     out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here."),
     save_predictions: Optional[Path] = typer.Option(None, "--save-predictions",
                                                     help="Write each planner's grasps (first view per object) to <stem>_<planner>.h5 here."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder that "
+                                   "is not a report."),
 ) -> None:
     """Time every planner on the same objects and views (seed table 1) and score their grasps."""
     from gpnet.errors import InputError
@@ -197,10 +219,20 @@ def benchmark_planners(
     from gpnet.evaluate.report import write_report
     from gpnet.evaluate.simulation import ProtocolSimulator, list_mesh_ids, mesh_targets
 
+    from gpnet.io.outputs import check_output_file
+    from gpnet.render.views import check_view_count
+
     if views < 1:
         raise InputError(f"--views must be >= 1, got {views}")
     config = BenchmarkConfig(planners=tuple(planners), n_grasps=n_grasps, seed=seed)
     sim_config = SimEvalConfig(engine=engine, max_grasps_per_object=max_sim_grasps)  # bad --engine fails now
+    if observations is None:
+        check_view_count(views, owner="--views")
+    if out is not None:
+        _check_report_folder(out, overwrite)
+    for name in config.planners:
+        if save_predictions is not None:
+            check_output_file(_prediction_target(save_predictions, name))
     ids = list_mesh_ids(objects)
     if observations is not None:
         obs = load_observations(observations)
@@ -229,7 +261,7 @@ def benchmark_planners(
         from gpnet.grasp import write_grasp_sets
 
         for run in result.runs:
-            target = save_predictions.with_name(f"{save_predictions.stem}_{run.name}{save_predictions.suffix or '.h5'}")
+            target = _prediction_target(save_predictions, run.name)
             write_grasp_sets(target, run.first_view_predictions())
             typer.echo(f"predictions: {target}")
     if out is not None:
@@ -239,6 +271,10 @@ def benchmark_planners(
         typer.echo(f"report: {write_report(out, title='gpnet planner benchmark', benchmark=result, inputs=inputs)}")
 
 
+def _prediction_target(save_predictions: Path, planner: str) -> Path:
+    return save_predictions.with_name(f"{save_predictions.stem}_{planner}{save_predictions.suffix or '.h5'}")
+
+
 def view(
     grasps_file: Path = typer.Option(..., "--grasps", help="Grasp file (.txt or .h5) to show."),
     object_id: Optional[str] = typer.Option(None, "--object", help="Object id in the file (default: the first)."),
@@ -246,11 +282,11 @@ def view(
     objects: Optional[Path] = typer.Option(None, "--objects", help="A folder of meshes; <object_id>.obj is used."),
     points: Optional[Path] = typer.Option(None, "--points", help="Observed point cloud (.npy, .npz, .txt)."),
     colour_by: str = typer.Option("score", "--colour-by", help="score, or outcome (the file's 'outcome' quality)."),
-    max_grasps: int = typer.Option(50, help="Best-ranked grasps drawn."),
+    max_grasps: int = typer.Option(50, min=0, help="Best-ranked grasps drawn."),
     png: Optional[Path] = typer.Option(None, "--png", help="Write an offscreen PNG here."),
     serve: bool = typer.Option(False, "--serve", help="Serve the interactive viewer (viser) until Ctrl-C."),
     host: str = typer.Option("127.0.0.1", help="Viewer host (localhost by default)."),
-    port: int = typer.Option(8080, help="Viewer port."),
+    port: int = typer.Option(8080, min=0, max=65535, help="Viewer port (0: any free port)."),
 ) -> None:
     """Show grasps (markers coloured by score or outcome) on the mesh and the observed cloud."""
     import numpy as np
@@ -265,8 +301,11 @@ def view(
 
     if not png and not serve:
         raise InputError("give --png FILE and/or --serve")
+
     if colour_by not in ("score", "outcome"):
         raise InputError(f"--colour-by must be 'score' or 'outcome', got {colour_by!r}")
+    if mesh is not None and objects is not None:
+        raise InputError("give --mesh FILE or --objects DIR, not both")
     sets = load_predictions(grasps_file)
     object_id = object_id or next(iter(sets))
     if object_id not in sets:
@@ -287,6 +326,10 @@ def view(
     mesh_path = mesh if mesh is not None else (find_mesh(objects, object_id) if objects is not None else None)
     mesh_arrays = load_mesh_arrays(mesh_path) if mesh_path is not None else None
     cloud = read_cloud(points) if points is not None else None
+    if png:
+        from gpnet.io.outputs import check_output_file
+
+        check_output_file(png)  # after the inputs are read, before drawing
     if mesh_arrays is None and cloud is None:
         typer.echo("note: no --mesh/--objects/--points given; drawing the grasps alone")
     if png:

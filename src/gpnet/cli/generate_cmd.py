@@ -13,6 +13,23 @@ from gpnet.sim.engines import ENGINES, PROTOCOLS
 
 dataset_app = typer.Typer(help="Inspect, export and import grasp datasets.", no_args_is_help=True)
 
+#: What a dataset folder holds (gpnet.data.schema): `gpnet generate` resumes such a folder.
+DATASET_ENTRIES = ("config.json", "manifest.json", "splits.json", "objects", "prepared", "sources")
+
+
+def _dataset_is_own(folder: Path) -> bool:
+    """A (possibly interrupted) gpnet dataset: only a dataset's entries, files and folders as they should be."""
+    from gpnet.io.outputs import made_of
+
+    folders = {"objects", "prepared", "sources"}
+    return made_of(*DATASET_ENTRIES)(folder) and all(
+        (folder / name).is_dir() if name in folders else (folder / name).is_file()
+        for name in DATASET_ENTRIES if (folder / name).exists())
+
+
+def _has_object_files(folder: Path) -> bool:
+    return any(not p.name.startswith(".") for p in (folder / "objects").glob("*.h5"))
+
 
 def generate(
     out: Path = typer.Option(..., "--out", help="Dataset folder to create or resume."),
@@ -29,18 +46,22 @@ def generate(
     jobs: int = typer.Option(1, help="Worker processes (or Ray CPUs)."),
     backend: str = typer.Option("local", help="local (process pool) or ray."),
     ray_address: Optional[str] = typer.Option(None, help="Address of a running Ray cluster (with --backend ray)."),
-    bundled_count: int = typer.Option(20, help="Number of bundled synthetic objects when --objects is not given."),
+    bundled_count: int = typer.Option(20, min=1, help="Number of bundled synthetic objects when --objects is not given."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Start --out afresh: replace the dataset (or any other "
+                                   "non-empty folder) there instead of resuming it."),
 ) -> None:
-    """Meshes in, a grasp dataset out: prepare, stable poses, candidates, scores, trials, clean-up, views."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    """Meshes in, a grasp dataset out: prepare, stable poses, candidates, scores, trials, clean-up, views.
 
+    A dataset folder made by an earlier run is resumed (objects already done are kept); a
+    non-empty folder that is not a gpnet dataset is refused unless --overwrite.  A run that
+    fails before any object is written leaves no folder behind."""
+    from gpnet.cli.objects_cmd import check_object_count
     from gpnet.data.config import ExecutionOptions, GenerateConfig, preset as make_preset
-    from gpnet.data.factory import generate_dataset
-    from gpnet.data.splits import make_splits, write_splits
+    from gpnet.io.outputs import output_folder
 
     try:
-        config = GenerateConfig.from_json(config_file.read_text()) if config_file else make_preset(preset)
-    except (OSError, ValueError) as exc:
+        config = GenerateConfig.from_json(config_file.read_text(encoding="utf-8")) if config_file else make_preset(preset)
+    except (OSError, ValueError) as exc:  # ConfigError and UnicodeDecodeError are ValueErrors
         raise GpnetError(f"cannot use config: {exc}") from None
     changes = {k: v for k, v in {"scenes_per_object": scenes, "views_per_scene": views, "protocol": protocol,
                                  "engine": engine, "seed": seed}.items() if v is not None}
@@ -49,6 +70,24 @@ def generate(
         changes["sampling"] = config.sampling.replace(**sampling)
     config = config.replace(**changes)
     options = ExecutionOptions(jobs=jobs, backend=backend, ray_address=ray_address)
+    if not objects:
+        check_object_count(bundled_count, "--bundled-count")
+    else:
+        from gpnet.data.factory import find_meshes
+
+        find_meshes(objects)  # a missing or empty input fails before --out is touched
+    with output_folder(out, overwrite=overwrite, own=_dataset_is_own, what="a gpnet dataset",
+                       hint="pass --overwrite to replace it", keep=_has_object_files):
+        _generate(out, objects, config, options, bundled_count)
+
+
+def _generate(out: Path, objects, config, options, bundled_count: int) -> None:
+    from rich.markup import escape
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from gpnet.data.factory import generate_dataset
+    from gpnet.data.splits import make_splits, write_splits
+
     if not objects:
         from gpnet.objects.bundled import bundled_objects
 
@@ -65,7 +104,7 @@ def generate(
             if done.ok:
                 trials["n"] += done.stats["candidates"]
             else:
-                progress.console.print(f"[red]failed[/red] {done.object_id}: {done.error}")
+                progress.console.print(f"[red]failed[/red] {escape(str(done.object_id))}: {escape(str(done.error))}")
             elapsed = time.perf_counter() - start
             progress.update(task, completed=finished, total=total, rate=f"{trials['n'] / max(elapsed, 1e-9):.0f} kept candidates/s")
 
@@ -111,16 +150,27 @@ def info(dataset: Path = typer.Argument(..., help="Dataset folder."),
 @dataset_app.command("export")
 def export(dataset: Path = typer.Argument(..., help="Dataset folder."),
            out: Path = typer.Option(..., "--out", help="Output folder."),
-           fmt: str = typer.Option("acronym", "--format", help="acronym (one HDF5 per object) or gpnet (annotations/ layout).")) -> None:
-    """Export grasps and success labels to an ACRONYM-style or GPNet annotation layout."""
-    from gpnet.data.interop import export_acronym, export_gpnet_annotations
+           fmt: str = typer.Option("acronym", "--format", help="acronym (one HDF5 per object) or gpnet (annotations/ layout)."),
+           overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder "
+                                          "that is not an export.")) -> None:
+    """Export grasps and success labels to an ACRONYM-style or GPNet annotation layout.
 
-    if fmt == "acronym":
-        written = export_acronym(dataset, out)
-    elif fmt == "gpnet":
-        written = export_gpnet_annotations(dataset, out)
-    else:
+    The folder is written atomically; an earlier export there is replaced."""
+    from gpnet.data.interop import export_acronym, export_gpnet_annotations
+    from gpnet.io import atomic_directory
+    from gpnet.io.outputs import check_output_folder, made_of
+
+    exporters = {"acronym": (export_acronym, made_of("*.h5")),
+                 "gpnet": (export_gpnet_annotations, made_of("candidate", "simulateResult"))}
+    if fmt not in exporters:
         raise GpnetError(f"unknown format {fmt!r} (acronym, gpnet)")
+    exporter, own = exporters[fmt]
+    if not (dataset / "objects").is_dir():
+        raise GpnetError(f"{dataset}: no objects/ folder (not a gpnet dataset?)")
+    check_output_folder(out, overwrite=overwrite, own=own, what=f"a {fmt} export",
+                        hint="pass --overwrite to replace it")
+    with atomic_directory(out) as tmp:
+        written = exporter(dataset, tmp)
     typer.echo(f"exported {len(written)} objects to {out}")
 
 
@@ -133,7 +183,11 @@ def import_(source: list[Path] = typer.Argument(..., help="ACRONYM .h5 files, or
 
     from gpnet.data.interop import import_acronym, import_gpnet_annotations
     from gpnet.grasp import write_grasp_sets
+    from gpnet.io.outputs import check_output_file
 
+    if out.suffix.lower() not in (".h5", ".hdf5", ".txt"):
+        raise GpnetError(f"{out}: unknown grasp file extension {out.suffix!r} (use .h5, or .txt without labels)")
+    check_output_file(out)
     if fmt == "acronym":
         loaded = import_acronym(source)
     elif fmt == "gpnet":

@@ -31,6 +31,37 @@ def _parse_floats(text: str, n: int, name: str) -> list[float]:
     return values
 
 
+def _read_depth(path: Path):
+    """A depth image ``(H, W)`` float64 in metres: ``.png`` (uint16 millimetres) or ``.npy`` (metres)."""
+    import numpy as np
+
+    from gpnet.errors import InputError
+
+    if not path.is_file():
+        raise InputError(f"--depth {path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix not in (".png", ".npy"):
+        raise InputError(f"--depth {path}: use a .png (uint16 mm) or .npy (float m) depth image")
+    try:
+        if suffix == ".png":
+            from PIL import Image
+
+            with Image.open(path) as picture:
+                image = np.asarray(picture)
+            if not np.issubdtype(image.dtype, np.integer):
+                raise ValueError(f"pixels of type {image.dtype}")
+            image = image.astype(np.float64) / 1000.0
+        else:
+            image = np.load(path, allow_pickle=False)
+    except Exception as exc:  # PIL and numpy raise many types for a corrupt file
+        raise InputError(f"--depth {path}: not a readable {suffix[1:].upper()} depth image "
+                         f"({type(exc).__name__}{': ' + str(exc) if str(exc) else ''})") from None
+    if image.ndim != 2 or not np.issubdtype(image.dtype, np.number) or np.issubdtype(image.dtype, np.complexfloating):
+        raise InputError(f"--depth {path}: expected one (H, W) channel of numbers, got shape {image.shape} "
+                         f"of {image.dtype}")
+    return image.astype(np.float64)
+
+
 def _read_pose(path: Path):
     import json
 
@@ -39,9 +70,12 @@ def _read_pose(path: Path):
     from gpnet.errors import InputError
 
     try:
-        pose = np.load(path) if path.suffix == ".npy" else np.asarray(json.loads(path.read_text()), dtype=float)
+        pose = np.load(path, allow_pickle=False) if path.suffix == ".npy" else np.asarray(json.loads(path.read_text()), dtype=float)
+        pose = np.asarray(pose, dtype=np.float64)
     except Exception as exc:
         raise InputError(f"--camera-pose {path}: unreadable ({type(exc).__name__})") from None
+    if pose.shape != (4, 4) or not np.isfinite(pose).all():
+        raise InputError(f"--camera-pose {path}: expected a finite 4x4 matrix, got shape {pose.shape}")
     return pose
 
 
@@ -105,6 +139,28 @@ def dataset_view_points(data: Path, object_id: str, view: int):
     return points, camera.position
 
 
+#: What a training run folder holds (gpnet.model.train): a folder of only these is a run.
+RUN_ENTRIES = ("config.json", "metrics.csv", "checkpoints", "tensorboard")
+
+
+def _run_folder(out: Path, overwrite: bool):
+    """The run folder (:func:`gpnet.io.outputs.output_folder`): a run folder is resumed (or,
+    without --resume, refused by the trainer); any other non-empty folder only with
+    --overwrite; a run that fails before its first checkpoint leaves nothing.  Under
+    torchrun only rank 0 manages it (the trainer writes from rank 0 alone)."""
+    import contextlib
+    import os
+
+    from gpnet.io.outputs import check_output_folder, holds, made_of, output_folder
+
+    own = made_of(*RUN_ENTRIES)
+    if int(os.environ.get("RANK", "0") or 0) != 0:
+        check_output_folder(out, overwrite=True)  # the kinds only: rank 0 decides the rest
+        return contextlib.nullcontext(out)
+    return output_folder(out, overwrite=overwrite, own=own, what="a training run", hint="pass --overwrite to replace it",
+                         keep=holds("checkpoints/last.pt"))
+
+
 def register(app: typer.Typer) -> None:
     """Add ``train`` and ``predict`` to ``app``."""
 
@@ -134,6 +190,8 @@ def register(app: typer.Typer) -> None:
                                            "view (0: the original's training)."),
         angle_weight: float = typer.Option(0.01, "--angle-weight", min=0.0, help="Weight of the cos-theta loss "
                                            "(the original's 0.01 learns the pitch only over long runs)."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Start a new run in --out even when it holds a run "
+                                       "or other files (they are replaced)."),
     ) -> None:
         """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects.
 
@@ -141,8 +199,11 @@ def register(app: typer.Typer) -> None:
         """
         import torch
 
+        from gpnet.errors import InputError
         from gpnet.model.train import TrainConfig, train
 
+        if resume and overwrite:
+            raise InputError("--resume continues the run in --out; --overwrite replaces it: give one of them")
         if threads:
             torch.set_num_threads(threads)
         config = TrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay, proposals_per_view=proposals,
@@ -150,7 +211,8 @@ def register(app: typer.Typer) -> None:
                              offset_weight=offset_weight, angle_weight=angle_weight,
                              decoded_grasps_per_view=decoded_grasps)
         model_config = None if resume or (init is not None and model == "default") else _model_config(model)
-        row = train(data, out, config, model_config, resume=resume, device=device, progress=True, init=init)
+        with _run_folder(out, overwrite):
+            row = train(data, out, config, model_config, resume=resume, device=device, progress=True, init=init)
         keys = ("epoch", "train_total", "val_total", "val_antipodal_accuracy", "val_grasp_accuracy")
         typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
                              for k in keys if k in row) + f"  -> {out}")
@@ -204,7 +266,6 @@ def register(app: typer.Typer) -> None:
                                     "fastest on a machine busy with other jobs)."),
     ) -> None:
         """Predict ranked grasps for one view and write them (best first)."""
-        import numpy as np
         import torch
 
         if threads:
@@ -221,6 +282,7 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"pass exactly one of --cloud, --depth, --object, --data (got {', '.join(given) or 'none'})")
         if out.suffix.lower() not in (".h5", ".hdf5", ".txt"):
             raise InputError(f"--out {out}: use a .h5 or .txt file name")
+
         if view < 0:
             raise InputError(f"--view must be >= 0, got {view}")
         if camera_position is not None and cloud is None:
@@ -228,6 +290,9 @@ def register(app: typer.Typer) -> None:
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
                                friction_cone_deg=friction_cone, score_threshold=score_threshold,
                                pitch_samples=pitch_samples, max_occluded=max_occluded)
+        from gpnet.io.outputs import check_output_file
+
+        check_output_file(out)  # after every setting is checked, before any work
         if cloud is not None:
             camera = _parse_floats(camera_position, 3, "--camera-position") if camera_position else None
             grasps = predict(cloud=cloud, checkpoint=checkpoint, config=config, device=device, camera_position=camera)
@@ -235,12 +300,7 @@ def register(app: typer.Typer) -> None:
         elif depth is not None:
             if intrinsics is None or camera_pose is None:
                 raise InputError("--depth needs --intrinsics and --camera-pose")
-            if depth.suffix.lower() == ".png":
-                from PIL import Image
-
-                image = np.asarray(Image.open(depth), dtype=np.float64) / 1000.0
-            else:
-                image = np.load(depth, allow_pickle=False)
+            image = _read_depth(depth)
             grasps = predict(depth=image, intrinsics=_parse_floats(intrinsics, 4, "--intrinsics"),
                              camera_pose=_read_pose(camera_pose), checkpoint=checkpoint, config=config, device=device)
             name = depth.stem

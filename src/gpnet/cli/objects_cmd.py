@@ -7,6 +7,48 @@ from typing import List, Optional
 
 import typer
 
+from gpnet.errors import ConfigError
+
+#: Most objects `gpnet objects synth` makes per category, and its cost per object (2 cores).
+MAX_SYNTH_COUNT = 10_000
+SYNTH_SECONDS_PER_OBJECT = 0.3
+SYNTH_BYTES_PER_OBJECT = 300_000
+_MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
+
+
+def check_object_count(count: int, what: str = "--count") -> None:
+    """Refuse more than :data:`MAX_SYNTH_COUNT` synthetic objects, with the cost estimate."""
+    if count > MAX_SYNTH_COUNT:
+        from gpnet.config import duration_text, size_text
+
+        raise ConfigError(f"{what} {count:,} would take ~{duration_text(count * SYNTH_SECONDS_PER_OBJECT)} "
+                          f"(~{SYNTH_SECONDS_PER_OBJECT} s per object) and ~{size_text(count * SYNTH_BYTES_PER_OBJECT)} "
+                          f"of disk; the limit is {MAX_SYNTH_COUNT:,} objects per category")
+
+
+def objects_folder_is_own(folder: Path) -> bool:
+    """A folder of prepared objects (and/or meshes): what `gpnet objects ...` writes and resumes."""
+    from gpnet.io.outputs import visible_entries
+
+    return all((e.is_dir() and (e / "object.json").is_file()) or (e.is_file() and e.suffix.lower() in _MESH_SUFFIXES)
+               for e in visible_entries(folder))
+
+
+def _has_objects(folder: Path) -> bool:
+    from gpnet.io.outputs import visible_entries
+
+    return any(e.is_dir() or e.suffix.lower() in _MESH_SUFFIXES for e in visible_entries(folder))
+
+
+def objects_output(out: Path, overwrite: bool):
+    """The `gpnet objects ...` output folder: an objects folder is resumed (prepared objects
+    are skipped), any other non-empty folder refused unless --overwrite; a failed run that
+    prepared nothing leaves nothing (:func:`gpnet.io.outputs.output_folder`)."""
+    from gpnet.io.outputs import output_folder
+
+    return output_folder(out, overwrite=overwrite, own=objects_folder_is_own, what="a folder of prepared objects",
+                         hint="pass --overwrite to replace it", keep=_has_objects)
+
 
 def _run_batch(sources: list, out: Path, config, jobs: int, cache_dir: Optional[Path], force: bool, object_ids=None) -> None:
     """Prepare ``sources`` with a progress bar; one line per failure; summary; exit 1 on failure."""
@@ -51,6 +93,8 @@ _POLICY = typer.Option(None, "--scale-policy", help="clamp | fit | none (default
 _JOBS = typer.Option(1, "--jobs", "-j", min=1, help="Parallel worker processes.")
 _CACHE = typer.Option(None, "--cache-dir", help="Decomposition cache (default $GPNET_CACHE_DIR/decomposition or ~/.cache/gpnet/decomposition).")
 _FORCE = typer.Option(False, "--force", help="Rebuild objects that are already prepared.")
+_OVERWRITE = typer.Option(False, "--overwrite", help="Replace --out when it is a non-empty folder that is not a "
+                          "folder of prepared objects (a folder of them is added to).")
 
 
 def register(app: typer.Typer) -> None:
@@ -69,6 +113,7 @@ def register(app: typer.Typer) -> None:
         jobs: int = _JOBS,
         cache_dir: Optional[Path] = _CACHE,
         force: bool = _FORCE,
+        overwrite: bool = _OVERWRITE,
     ) -> None:
         """Prepare meshes: repair, normalise, mass properties, convex parts, URDF.
 
@@ -79,46 +124,53 @@ def register(app: typer.Typer) -> None:
         from gpnet.objects.prepare import find_mesh_files
 
         config = _config(density, friction, decomposition, scale_policy)
+        missing = [str(p) for p in inputs if not p.exists()]
+        if missing:
+            raise MeshError(f"no such file or folder: {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}")
         sources = find_mesh_files(inputs)
         if not sources:
             raise MeshError(f"no mesh files found in {', '.join(map(str, inputs))}")
-        _run_batch(sources, out, config, jobs, cache_dir, force)
+        with objects_output(out, overwrite):
+            _run_batch(sources, out, config, jobs, cache_dir, force)
 
     @objects.command("synth")
     def synth_cmd(
         category: str = typer.Option(..., "--category", "-c", help="box, cylinder, can, bottle, bowl, mug, glass (or 'all')."),
-        count: int = typer.Option(10, "--count", "-n", min=0, help="Objects per category."),
-        seed: int = typer.Option(0, "--seed", help="Seed; object k depends only on (category, seed, k)."),
+        count: int = typer.Option(10, "--count", "-n", min=0, help=f"Objects per category (at most {MAX_SYNTH_COUNT:,})."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Seed (>= 0); object k depends only on (category, seed, k)."),
         out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
         meshes_only: bool = typer.Option(False, "--meshes-only", help="Write <id>.obj meshes instead of prepared objects."),
         density: Optional[float] = _DENSITY,
         friction: Optional[float] = _FRICTION,
         force: bool = _FORCE,
+        overwrite: bool = _OVERWRITE,
     ) -> None:
         """Generate seeded parametric objects: prepared folders (with their constructive
         convex decomposition) unless --meshes-only."""
         from rich.console import Console
         from rich.progress import track
 
-        from gpnet.errors import ConfigError
         from gpnet.objects.prepare import prepare
         from gpnet.objects.synth import CATEGORIES, synthesize_objects, write_synthesized
 
         categories = list(CATEGORIES) if category == "all" else [category]
         if any(c not in CATEGORIES for c in categories):
             raise ConfigError(f"synth: unknown category {category!r}; expected one of {', '.join(CATEGORIES)} or all")
-        if meshes_only:
-            paths = [p for c in categories for p in write_synthesized(c, count, seed, out)]
-            typer.echo(f"{len(paths)} meshes written -> {out}")
-            return
+        check_object_count(count)
         config = _config(density, friction, None, None)
-        objects = [o for c in categories for o in synthesize_objects(c, count, seed)]
-        counts = {"prepared": 0, "skipped": 0}
-        console = Console(stderr=True)
-        for obj in track(objects, description="synth", console=console, transient=True):
-            result = prepare(obj.mesh, out, config, obj.object_id, parts=obj.parts, force=force)
-            counts["skipped" if result.skipped else "prepared"] += 1
-        typer.echo(f"{counts['prepared']} prepared, {counts['skipped']} skipped (already prepared) -> {out}")
+        with objects_output(out, overwrite):
+            if meshes_only:
+                paths = [p for c in categories for p in write_synthesized(c, count, seed, out)]
+                typer.echo(f"{len(paths)} meshes written -> {out}")
+                return
+            counts = {"prepared": 0, "skipped": 0}
+            console = Console(stderr=True)
+            for c in categories:  # one category's objects in memory at a time
+                objects = synthesize_objects(c, count, seed)
+                for obj in track(objects, description=f"synth {c}", console=console, transient=True):
+                    result = prepare(obj.mesh, out, config, obj.object_id, parts=obj.parts, force=force)
+                    counts["skipped" if result.skipped else "prepared"] += 1
+            typer.echo(f"{counts['prepared']} prepared, {counts['skipped']} skipped (already prepared) -> {out}")
 
     @objects.command("import-pybullet")
     def import_pybullet_cmd(
@@ -131,13 +183,15 @@ def register(app: typer.Typer) -> None:
         jobs: int = _JOBS,
         cache_dir: Optional[Path] = _CACHE,
         force: bool = _FORCE,
+        overwrite: bool = _OVERWRITE,
     ) -> None:
         """Prepare meshes shipped with pybullet (pybullet_data); nothing is downloaded."""
         from gpnet.objects.pybullet_data import pybullet_meshes
 
         items = pybullet_meshes(set_name, count)
         config = _config(density, friction, decomposition, None)
-        _run_batch([p for _, p in items], out, config, jobs, cache_dir, force, object_ids=[i for i, _ in items])
+        with objects_output(out, overwrite):
+            _run_batch([p for _, p in items], out, config, jobs, cache_dir, force, object_ids=[i for i, _ in items])
 
     @objects.command("info")
     def info_cmd(folder: Path = typer.Argument(..., help="A prepared object folder.")) -> None:

@@ -113,9 +113,10 @@ def register(app):
     def sample(
         object_dir: Path = typer.Argument(..., help="Object folder (prepared object, or one holding mesh.obj)."),
         out: Path = typer.Option(..., "--out", help="Output grasp file (.h5, ACRONYM-style; quality 'epsilon')."),
-        pairs: int = typer.Option(1000, "--pairs", help="Antipodal contact pairs to sample."),
-        pitches: int = typer.Option(8, "--pitches", help="Pitches per pair (K)."),
-        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        pairs: Optional[int] = typer.Option(None, "--pairs", help="Antipodal contact pairs to sample (default: the "
+                                            "config's, 1000)."),
+        pitches: Optional[int] = typer.Option(None, "--pitches", help="Pitches per pair (K; default: the config's, 8)."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Random seed (>= 0)."),
         friction: Optional[float] = typer.Option(None, "--friction", help="Friction γ (default: the object's, else 0.5)."),
         gripper: str = typer.Option("gpnet_box", "--gripper", help="Gripper name or folder."),
         config: Optional[Path] = typer.Option(None, "--config", help="SamplingConfig JSON (flags override it)."),
@@ -133,21 +134,25 @@ def register(app):
         from gpnet.quality import ferrari_canny
         from gpnet.sampling import SamplingConfig, sample_candidates
 
+        from gpnet.io.outputs import check_output_file
+
         if out.suffix.lower() not in (".h5", ".hdf5"):
             raise FileFormatError(f"{out}: output must be .h5 or .hdf5")
+        sidecar = out.with_name(out.name + ".config.json")
         base = SamplingConfig()
         if config is not None:
             try:
-                base = SamplingConfig.from_json(config.read_text())
-            except OSError:
-                raise ConfigError(f"{config}: cannot read config") from None
-        overrides = {"n_pairs": pairs, "pitches": pitches}
-        if friction is not None:
-            overrides["friction"] = friction
+                base = SamplingConfig.from_json(config.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ConfigError(f"{config}: cannot read config ({type(exc).__name__})") from None
+        overrides = {k: v for k, v in {"n_pairs": pairs, "pitches": pitches, "friction": friction}.items()
+                     if v is not None}
         cfg = base.replace(**overrides)
         spec = load_gripper(gripper)
         if solid not in ("auto", "mesh", "parts"):
             raise ConfigError(f"--solid must be auto, mesh or parts, got {solid!r}")
+        check_output_file(out)  # after every setting is checked, before any work
+        check_output_file(sidecar)
         mesh, object_friction, com, object_id = load_sampling_object(object_dir)
         parts = convex_groups(object_dir / "mesh.obj") if solid != "mesh" else None
         if solid == "parts" and parts is None:
@@ -169,7 +174,7 @@ def register(app):
                 progress.advance(task, len(idx))
         epsilon = np.repeat(pair_eps, cfg.pitches)[: len(grasps)]
         write_acronym_h5(out, grasps, object_id=str(object_id), qualities={"epsilon": epsilon})
-        write_json(out.with_name(out.name + ".config.json"),
+        write_json(sidecar,
                    {"sampling": cfg.to_dict(), "seed": seed, "friction": gamma, "gripper": spec.name,
                     "object_pose": pose.tolist(), "mass_center": [float(v) for v in com], "object_dir": str(object_dir),
                     "object_id": str(object_id), "n_grasps": len(grasps), "n_pairs": len(first),

@@ -135,7 +135,7 @@ def simulate(
     fresh_worlds: bool = typer.Option(False, "--fresh-worlds",
                                       help="gpnet: a new world per grasp, exactly as the original (slower)."),
     gripper: str = typer.Option("gpnet_box", "--gripper", help="seed: the gripper (bundled name or folder)."),
-    scene_seed: int = typer.Option(0, "--scene-seed", help="seed: seeds each object's stable pose and shake."),
+    scene_seed: int = typer.Option(0, "--scene-seed", min=0, help="seed: seeds (>= 0) each object's stable pose and shake."),
     top_k_rule: str = typer.Option(SIM_TOP_K_RULE, "--top-k-rule", help=f"How many grasps the top k % is: "
                                    f"{', '.join(TOP_K_RULES)} (gpnet.evaluate.topk)."),
 ) -> None:
@@ -152,6 +152,10 @@ def simulate(
         raise GpnetError(f"--out {out}: unknown table extension {out.suffix!r} (use .csv or .parquet)")
     if out is not None and out.suffix.lower() == ".parquet":
         _require_pyarrow(out)  # fail before simulating, not after
+    if out is not None:
+        from gpnet.io.outputs import check_output_file
+
+        check_output_file(out)
     sets = read_grasp_sets(grasps_file)
     # the protocol's kind of target: meshes used as they are, or prepared objects
     if protocol_spec(protocol).accepts_mesh:

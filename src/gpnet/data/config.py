@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from gpnet.config import StageConfig, require, require_positive
+from gpnet.config import StageConfig, duration_text, require, require_positive
 from gpnet.objects import ObjectConfig
 from gpnet.render import RenderConfig, ViewConfig
 from gpnet.sampling import SamplingConfig
@@ -18,6 +18,13 @@ from gpnet.sim.engines import DEFAULT_ENGINE, choice_problem, protocol_spec
 from gpnet.sim.mjcf import MujocoModelConfig
 
 BACKENDS = ("local", "ray")
+
+# Upper bounds per object (the reference machine: 2 CPU cores, ~23 GB): every candidate is
+# tried in physics (~0.02 s each there) and every view is held in memory until the object's
+# file is written (gpnet.render.views.check_view_count).
+MAX_SCENES = 100
+MAX_CANDIDATES_PER_OBJECT = 1_000_000
+TRIAL_SECONDS = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,6 +66,22 @@ class GenerateConfig(StageConfig):
         for name in ("scenes_per_object", "views_per_scene"):
             value = getattr(self, name)
             require(isinstance(value, int) and value >= 1, owner, f"{name} must be an integer >= 1, got {value!r}")
+        require(self.scenes_per_object <= MAX_SCENES, owner,
+                f"scenes_per_object must be <= {MAX_SCENES}, got {self.scenes_per_object:,}")
+        candidates = self.scenes_per_object * self.sampling.n_pairs * self.sampling.pitches
+        if candidates > MAX_CANDIDATES_PER_OBJECT:
+            from gpnet.sampling.config import sampling_estimate
+
+            trials = duration_text(candidates * TRIAL_SECONDS)
+            require(False, owner, f"{self.scenes_per_object} scenes x {self.sampling.n_pairs:,} pairs x "
+                    f"{self.sampling.pitches} pitches = {candidates:,} candidates per object would need "
+                    f"{sampling_estimate(self.sampling.n_pairs, self.sampling.pitches)} per scene and ~{trials} "
+                    f"of physics trials (~{TRIAL_SECONDS} s each) per object; the limit is "
+                    f"{MAX_CANDIDATES_PER_OBJECT:,} candidates per object")
+        from gpnet.render.views import check_view_count
+
+        check_view_count(self.scenes_per_object * self.views_per_scene, self.views,
+                         f"{owner}: scenes_per_object x views_per_scene")
         problem = choice_problem(self.engine, self.protocol)
         require(problem is None, owner, str(problem))
         require_positive(owner, dedup_distance=self.dedup_distance, dedup_angle_deg=self.dedup_angle_deg)

@@ -50,3 +50,14 @@ def read_splits(root: str | os.PathLike) -> dict[str, list[str]]:
     if set(data) != set(SPLIT_NAMES) or set(data["train"]) & set(data["test"]):
         raise GpnetError(f"{path}: expected disjoint 'train' and 'test' lists")
     return data
+
+
+def split_object_ids(root: str | os.PathLike, split: str) -> list[str]:
+    """The object ids of split ``split`` (``train`` or ``test``) of the dataset at ``root``."""
+    check_split_name(split)
+    return read_splits(root)[split]
+
+
+def check_split_name(split: str) -> None:
+    if split not in SPLIT_NAMES:
+        raise GpnetError(f"unknown split {split!r}: a dataset's splits are {' and '.join(SPLIT_NAMES)}")

@@ -149,6 +149,10 @@ class RandomPlannerConfig(StageConfig):
         require_non_negative("RandomPlannerConfig", centre_noise=self.centre_noise)
 
 
+#: Most grasps a planner is asked for per observation (the seed's table 1 uses 10k).
+MAX_BENCHMARK_GRASPS = 200_000
+
+
 @dataclasses.dataclass(frozen=True)
 class BenchmarkConfig(StageConfig):
     """``gpnet benchmark-planners``: every planner on the same objects and views.
@@ -166,7 +170,9 @@ class BenchmarkConfig(StageConfig):
         require(len(self.planners) > 0, "BenchmarkConfig", "planners must not be empty")
         for name in self.planners:
             require(name in ("gpnet", "antipodal", "random"), "BenchmarkConfig", f"unknown planner {name!r}")
-        require_positive("BenchmarkConfig", n_grasps=self.n_grasps)
+        require(isinstance(self.n_grasps, int) and 0 < self.n_grasps <= MAX_BENCHMARK_GRASPS, "BenchmarkConfig",
+                f"n_grasps must be an integer in 1..{MAX_BENCHMARK_GRASPS:,} (each planner's grasps are matched "
+                f"against every ground-truth grasp), got {self.n_grasps!r}")
         require(isinstance(self.seed, int) and self.seed >= 0, "BenchmarkConfig", f"seed must be an integer >= 0, got {self.seed!r}")
 
     @classmethod

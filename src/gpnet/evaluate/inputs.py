@@ -143,9 +143,9 @@ class DatasetGroundTruth:
             raise InputError(f"{root}: no objects/*.h5 (not a gpnet dataset?)")
         keep = None
         if split is not None:
-            from gpnet.data.splits import read_splits
+            from gpnet.data.splits import split_object_ids
 
-            keep = set(read_splits(root)[split])
+            keep = set(split_object_ids(root, split))
         self.root = root
         self._sets: dict[str, tuple[Grasps, np.ndarray]] = {}
         self._scenes: dict[str, tuple[str, np.ndarray]] = {}

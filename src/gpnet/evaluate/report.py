@@ -209,8 +209,12 @@ def plot_calibration(path: str | os.PathLike, series: dict[str, tuple[np.ndarray
 # ------------------------------------------------------------------ the report
 def write_report(out_dir: str | os.PathLike, *, title: str = "gpnet evaluation",
                  rule: RuleEvaluation | None = None, sim: SimEvaluation | None = None,
-                 benchmark: BenchmarkResult | None = None, inputs: dict | None = None) -> Path:
-    """Write the report folder (see the module docstring); returns the ``report.md`` path."""
+                 benchmark: BenchmarkResult | None = None, inputs: dict | None = None,
+                 extra=None) -> Path:
+    """Write the report folder (see the module docstring); returns the ``report.md`` path.
+
+    ``extra(folder)``, when given, writes more files into the folder before it is renamed
+    into place (so they appear, or fail, with the report)."""
     out_dir = Path(out_dir)
     md: list[str] = [f"# {title}", ""]
     summary: dict[str, Any] = {"inputs": inputs or {}}
@@ -261,6 +265,8 @@ def write_report(out_dir: str | os.PathLike, *, title: str = "gpnet evaluation",
             summary["sim"]["calibration"] = bins
         atomic_write_text(tmp / "report.md", "\n".join(md) + "\n")
         write_json(tmp / "summary.json", summary)
+        if extra is not None:
+            extra(tmp)
     return out_dir / "report.md"
 
 

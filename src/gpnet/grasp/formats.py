@@ -4,7 +4,10 @@ GPNet pose text (``.txt``)
     A line holding an object id, then one line per grasp ``x,y,z,qw,qx,qy,qz``: the
     SIMULATOR-convention centre (m, object frame) and the world ← gripper quaternion.
     Several blocks may follow each other in one file (each starts with an id line).
-    Blank lines and lines starting with ``#`` are ignored.  Grasps are kept in file order
+    Blank lines and lines starting with ``#`` are ignored.  An id line is any line without
+    a comma (spaces inside an id are kept; leading and trailing blanks are not part of it),
+    except a line of blank-separated numbers, which is a grasp line with the wrong
+    separator.  A UTF-8 byte-order mark (at the start of the file or of a line) is ignored.  Grasps are kept in file order
     (file order = score order); width is not part of the format (NaN on read).
 
 ACRONYM-style HDF5 (``.h5``)
@@ -43,7 +46,8 @@ def format_gpnet_text(blocks: dict[str, Grasps]) -> str:
     """Text of the GPNet pose format for ``{object_id: grasps}`` (17 significant digits)."""
     lines: list[str] = []
     for object_id, grasps in blocks.items():
-        if not object_id or "," in object_id or object_id.strip() != object_id:
+        if (not object_id or "," in object_id or object_id.strip() != object_id or object_id.splitlines() != [object_id]
+                or object_id.startswith(("#", "\ufeff")) or _is_number_row(object_id)):
             raise FileFormatError(f"object id {object_id!r} cannot be written in the GPNet text format")
         lines.append(object_id)
         centres = grasps.centres_in(CentreConvention.SIMULATOR)
@@ -59,6 +63,18 @@ def write_gpnet_text(path: str | os.PathLike, blocks: dict[str, Grasps] | tuple[
     atomic_write_text(path, format_gpnet_text(blocks))
 
 
+def _is_number_row(line: str) -> bool:
+    """A line of blank-separated numbers (a grasp line with the wrong separator)."""
+    fields = line.split()
+    if len(fields) < 2:
+        return False
+    try:
+        [float(f) for f in fields]
+    except ValueError:
+        return False
+    return True
+
+
 def parse_gpnet_text(text: str, source: str = "<text>") -> dict[str, Grasps]:
     """Parse the GPNet pose text format into ``{object_id: grasps}`` (file order kept).
 
@@ -68,10 +84,13 @@ def parse_gpnet_text(text: str, source: str = "<text>") -> dict[str, Grasps]:
     blocks: dict[str, list[list[float]]] = {}
     current: str | None = None
     for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
+        line = raw.lstrip("\ufeff").strip()  # a byte-order mark (of this file, or of files joined into it)
         if not line or line.startswith("#"):
             continue
-        if "," not in line and " " not in line:
+        if "," not in line:
+            if _is_number_row(line):
+                raise FileFormatError(f"{source}:{lineno}: expected 7 comma-separated numbers x,y,z,qw,qx,qy,qz, "
+                                      f"got blank-separated ones in {line!r}")
             current = line
             if current in blocks:
                 raise FileFormatError(f"{source}:{lineno}: object id {current!r} appears twice")
@@ -103,10 +122,14 @@ def parse_gpnet_text(text: str, source: str = "<text>") -> dict[str, Grasps]:
 def read_gpnet_text(path: str | os.PathLike) -> dict[str, Grasps]:
     """Read a GPNet pose text file; see :func:`parse_gpnet_text`."""
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise FileFormatError(f"{path}: is a device, pipe or other special file, not a grasp file")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise FileFormatError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FileFormatError(f"{path}: is a folder, not a grasp file") from None
     except UnicodeDecodeError:
         raise FileFormatError(f"{path}: not a text file") from None
     return parse_gpnet_text(text, str(path))

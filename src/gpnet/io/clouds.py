@@ -45,7 +45,22 @@ def read_cloud(path: str | os.PathLike) -> np.ndarray:
         raise
     except Exception as exc:
         raise FileFormatError(f"{path}: unreadable point cloud ({type(exc).__name__}: {exc})") from None
+    return check_points(arr, str(path))
+
+
+def check_points(arr, source: str = "point cloud") -> np.ndarray:
+    """``(P, 3)`` float64 of a ``(P, 3+)`` array of real numbers; a clear error otherwise,
+    including for a ``(3, P)`` array, which looks transposed."""
     arr = np.asarray(arr)
+    if arr.dtype.kind not in "biuf":  # strings, objects, complex numbers, structured records
+        what = {"U": "text", "S": "bytes", "O": "Python objects", "c": "complex numbers", "V": "records",
+                "M": "dates", "m": "time spans"}.get(arr.dtype.kind, str(arr.dtype))
+        raise FileFormatError(f"{source}: expected numbers, got an array of {what} ({arr.dtype})")
+    if arr.ndim == 2 and arr.shape[0] == 3 and arr.shape[1] > 3:
+        raise FileFormatError(f"{source}: got shape {arr.shape}, which looks transposed: points must be the rows, "
+                              f"shape (P, 3) (save the array's transpose)")
     if arr.ndim != 2 or arr.shape[1] < 3:
-        raise FileFormatError(f"{path}: expected (P, 3) points, got shape {arr.shape}")
+        raise FileFormatError(f"{source}: expected (P, 3) points, got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise FileFormatError(f"{source}: no points")
     return arr[:, :3].astype(np.float64)

@@ -160,6 +160,10 @@ def as_view(item: Any) -> TrainingView:
     return item if isinstance(item, TrainingView) else TrainingView.from_mapping(item)
 
 
+#: Most ``synthetic:`` smoke views held in memory at once (~0.1 MB each).
+MAX_SYNTHETIC_VIEWS = 20_000
+
+
 def open_source(spec: str | os.PathLike | Sequence) -> Sequence:
     """A data source from ``gpnet train --data``: a gpnet dataset folder (its ``train``
     split, through :class:`gpnet.data.GraspViewDataset`), a folder of ``.npz`` views,
@@ -178,6 +182,13 @@ def open_source(spec: str | os.PathLike | Sequence) -> Sequence:
         except ValueError:
             raise InputError(f"--data {text!r}: expected synthetic:OBJECTS[:VIEWS[:SEED]] with positive integers") from None
         objects, views, seed = (parts + [2, 0])[:3] if len(parts) == 1 else (parts + [0])[:3]
+        total = objects * max(1, views)
+        if total > MAX_SYNTHETIC_VIEWS:
+            from gpnet.config import duration_text, size_text
+
+            raise InputError(f"{text!r}: {total:,} synthetic views would need ~{size_text(total * 0.1e6)} of memory "
+                             f"and ~{duration_text(total * 0.013)} to make (~0.1 MB and 0.013 s each); the limit is "
+                             f"{MAX_SYNTHETIC_VIEWS:,} views")
         return ViewList(synthetic_views(objects, views_per_object=max(1, views), seed=seed))
     if (Path(text) / "objects").is_dir() and any((Path(text) / "objects").glob("*.h5")):
         from gpnet.data import GraspViewDataset

@@ -180,6 +180,8 @@ def prepare_cloud(points, config: GPNetConfig, seed: int = 0) -> torch.Tensor:
         InputError: wrong shape, non-finite values, or too few points after cropping.
     """
     arr = points.detach().cpu().numpy() if isinstance(points, torch.Tensor) else np.asarray(points)
+    if arr.ndim == 2 and arr.shape[0] == 3 and arr.shape[1] > 3:
+        raise InputError(f"point cloud: got shape {arr.shape}, which looks transposed: expected (P, 3), points as rows")
     if arr.ndim != 2 or arr.shape[-1] != 3:
         raise InputError(f"point cloud: expected shape (P, 3), got {arr.shape}")
     if arr.shape[0] == 0:

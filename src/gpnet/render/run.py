@@ -150,6 +150,10 @@ def render_view_cloud(prepared: Any, view_index: int, seed: int = 0, view_config
     """
     if isinstance(view_index, bool) or not isinstance(view_index, (int, np.integer)) or view_index < 0:
         raise InputError(f"view index must be a non-negative integer, got {view_index!r}")
+    from gpnet.render.views import MAX_VIEWS
+
+    if view_index >= MAX_VIEWS:  # camera N is drawn after the N before it
+        raise InputError(f"view index must be < {MAX_VIEWS:,} (the most views of one scene), got {view_index:,}")
     view_config = view_config or ViewConfig()
     pose = table_scene_pose(prepared, seed) if pose is None else np.asarray(pose, dtype=np.float64)
     camera = sample_cameras(int(view_index) + 1, np.random.default_rng(seed), view_config)[int(view_index)]

@@ -23,9 +23,41 @@ import dataclasses
 
 import numpy as np
 
-from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.config import StageConfig, duration_text, require, require_non_negative, require_positive, size_text
 from gpnet.errors import InputError
 from gpnet.render.camera import Camera, Intrinsics, look_at
+
+# Upper bounds of what one render may ask (the reference machine: 2 CPU cores, ~23 GB).
+# Measured there with pybullet's TinyRenderer: a view costs ~100 bytes per pixel while it
+# is rendered (the renderer's buffers and the float conversions), ~11 bytes per pixel kept
+# (depth, mask, RGB) and ~0.02 s + 0.35 us per pixel (0.11 s at 640 x 480).
+MAX_SIDE = 8192
+MAX_PIXELS = 4096 * 4096
+MAX_VIEWS = 10_000
+MAX_KEPT_BYTES = 4e9
+RENDER_BYTES_PER_PIXEL = 100
+KEPT_BYTES_PER_PIXEL = 11
+
+
+def render_seconds(pixels: int) -> float:
+    """Seconds one view of ``pixels`` pixels takes on the reference machine (estimate)."""
+    return 0.02 + 0.35e-6 * pixels
+
+
+def check_view_count(views: int, config: "ViewConfig | None" = None, owner: str = "views") -> None:
+    """Refuse more than :data:`MAX_VIEWS` views, or views whose images (all held in memory
+    until written) would take more than :data:`MAX_KEPT_BYTES`, with the estimate."""
+    from gpnet.errors import ConfigError
+
+    config = config or ViewConfig()
+    if not isinstance(views, int) or isinstance(views, bool) or views < 1:
+        raise ConfigError(f"{owner}: the number of views must be an integer >= 1, got {views!r}")
+    pixels = config.width * config.height
+    kept = views * pixels * KEPT_BYTES_PER_PIXEL
+    if views > MAX_VIEWS or kept > MAX_KEPT_BYTES:
+        raise ConfigError(f"{owner}: {views:,} views of {config.width} x {config.height} would need ~{size_text(kept)} of "
+                          f"memory and ~{duration_text(views * render_seconds(pixels))}; the limit is {MAX_VIEWS:,} views "
+                          f"and {size_text(MAX_KEPT_BYTES)} of images")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,6 +78,11 @@ class ViewConfig(StageConfig):
         for name in ("width", "height"):
             value = getattr(self, name)
             require(isinstance(value, int) and not isinstance(value, bool) and value >= 1, owner, f"{name} must be a positive integer, got {value!r}")
+        pixels = self.width * self.height
+        if max(self.width, self.height) > MAX_SIDE or pixels > MAX_PIXELS:
+            require(False, owner, f"width x height = {self.width:,} x {self.height:,} = {pixels:,} pixels would need "
+                    f"~{size_text(pixels * RENDER_BYTES_PER_PIXEL)} of memory and ~{duration_text(render_seconds(pixels))} per "
+                    f"view; the limit is {MAX_PIXELS:,} pixels (e.g. 4096 x 4096) and {MAX_SIDE:,} per side")
         require_positive(owner, fov_y_deg=self.fov_y_deg)
         require(self.fov_y_deg < 180, owner, f"fov_y_deg must be < 180, got {self.fov_y_deg}")
         for name in ("distance", "elevation_deg", "azimuth_deg"):

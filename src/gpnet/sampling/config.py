@@ -4,10 +4,28 @@ from __future__ import annotations
 
 import dataclasses
 
-from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.config import StageConfig, duration_text, require, require_non_negative, require_positive, size_text
 
 PITCH_MODES = ("stratified", "uniform")
 RAY_ENGINES = ("auto", "embree", "numpy")
+
+# Upper bounds (what one object's candidates may cost on the reference machine: 2 CPU
+# cores, ~23 GB of memory).  Measured there on a bundled mug: ~520 bytes of memory per
+# candidate (candidates and their scores held at once) and ~2,500 contact pairs/s for the
+# Ferrari-Canny score (sampling itself ~40,000 pairs/s).  The paper preset asks for 25,000
+# pairs x 4 pitches = 100,000 candidates.
+MAX_PAIRS = 1_000_000
+MAX_PITCHES = 64
+MAX_CANDIDATES = 4_000_000
+MAX_ROUNDS = 1_000
+BYTES_PER_CANDIDATE = 520
+PAIRS_PER_SECOND = 2_500
+
+
+def sampling_estimate(n_pairs: int, pitches: int) -> str:
+    """"~M GB of memory and ~T hours" for ``n_pairs`` x ``pitches`` candidates (reference machine)."""
+    return (f"~{size_text(n_pairs * pitches * BYTES_PER_CANDIDATE)} of memory and ~{duration_text(n_pairs / PAIRS_PER_SECOND)} "
+            f"(Ferrari-Canny at ~{PAIRS_PER_SECOND:,} pairs/s)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +63,11 @@ class SamplingConfig(StageConfig):
             value = getattr(self, name)
             require(isinstance(value, int) and not isinstance(value, bool) and value > 0, owner,
                     f"{name} must be a positive integer, got {value!r}")
+        if self.n_pairs > MAX_PAIRS or self.pitches > MAX_PITCHES or self.n_pairs * self.pitches > MAX_CANDIDATES:
+            require(False, owner, f"n_pairs={self.n_pairs:,} x pitches={self.pitches:,} = "
+                    f"{self.n_pairs * self.pitches:,} candidates would need {sampling_estimate(self.n_pairs, self.pitches)}; "
+                    f"the limit is {MAX_CANDIDATES:,} candidates (n_pairs <= {MAX_PAIRS:,}, pitches <= {MAX_PITCHES})")
+        require(self.max_rounds <= MAX_ROUNDS, owner, f"max_rounds must be <= {MAX_ROUNDS:,}, got {self.max_rounds:,}")
         require(self.pitch_mode in PITCH_MODES, owner, f"pitch_mode must be one of {PITCH_MODES}, got {self.pitch_mode!r}")
         require(self.ray_engine in RAY_ENGINES, owner, f"ray_engine must be one of {RAY_ENGINES}, got {self.ray_engine!r}")
         if self.friction is not None:
