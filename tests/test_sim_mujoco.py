@@ -188,3 +188,17 @@ def test_agrees_with_pybullet_on_a_fixed_set(tmp_path):
     assert len(a) == 4 * 36 and (a == 0).sum() >= 5  # the set has successes to agree on
     agreement = np.mean((a == 0) == (b == 0))
     assert agreement >= 0.85, f"success/failure agreement {agreement:.3f}"
+
+
+def test_urdf_origins_are_fixed_axis_roll_pitch_yaw():
+    import xml.etree.ElementTree as ET
+
+    from gpnet.sim.mjcf import _origin
+
+    pose = _origin(ET.fromstring('<origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/>'))
+    np.testing.assert_allclose(pose[:3, :3] @ [1.0, 0, 0], [0, 1.0, 0], atol=1e-12)  # yaw turns X into Y
+    pose = _origin(ET.fromstring('<origin rpy="1.5707963267948966 0 1.5707963267948966"/>'))
+    # roll first about the fixed X (Y -> Z), then yaw about the fixed Z (X -> Y)
+    np.testing.assert_allclose(pose[:3, :3] @ [0, 1.0, 0], [0, 0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(pose[:3, :3] @ [1.0, 0, 0], [0, 1.0, 0], atol=1e-12)
+    np.testing.assert_array_equal(_origin(None), np.eye(4))

@@ -172,15 +172,14 @@ def _floats(text: str | None, count: int, default: float = 0.0) -> np.ndarray:
 
 
 def _origin(element: ET.Element | None) -> np.ndarray:
-    """``(4, 4)`` pose of a URDF ``<origin xyz rpy>`` (rpy: fixed-axis X, Y, Z)."""
+    """``(4, 4)`` pose of a URDF ``<origin xyz rpy>`` (rpy: roll, pitch, yaw about the fixed
+    X, Y, Z axes, i.e. ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    from scipy.spatial.transform import Rotation
+
     pose = np.eye(4)
     if element is None:
         return pose
-    roll, pitch, yaw = _floats(element.get("rpy"), 3)
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    pose[:3, :3] = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                             [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                             [-sp, cp * sr, cp * cr]])
+    pose[:3, :3] = Rotation.from_euler("xyz", _floats(element.get("rpy"), 3)).as_matrix()
     pose[:3, 3] = _floats(element.get("xyz"), 3)
     return pose
 

@@ -56,6 +56,7 @@ from gpnet.errors import InputError
 from gpnet.grasp import Grasps
 from gpnet.grasp.frames import matrix_to_quaternion
 from gpnet.gripper import GripperSpec
+from gpnet.sim.gripper_body import mean_contact_points
 from gpnet.sim.mjcf import (FINGER_BODIES, GRIPPER_BODY, OBJECT_BODY, TARGET_BODY, MujocoModelConfig,
                             parse_gripper_urdf, seed_scene_xml)
 from gpnet.sim.outcomes import Outcome, TrialResults
@@ -397,7 +398,7 @@ class MujocoSeedRunner:
             if not (len(points[0]) and len(points[1])):
                 outcome[i] = Outcome.UNTOUCHED
                 continue
-            contacts[i] = _weighted_means(points, forces)
+            contacts[i] = mean_contact_points(list(zip(points, forces)))
             moved = self._body_pose(self.object_body) @ self.object_start_inverse
             to_gripper = invert_pose(self._body_pose(self.gripper_body)) @ moved
             candidate = grasps.contacts[i] @ to_gripper[:3, :3].T + to_gripper[:3, 3]
@@ -445,17 +446,6 @@ class MujocoSeedRunner:
             if len(active) == 0:
                 break
         return TrialResults(outcome=outcome, contacts=contacts, opening=opening, slip=slip, steps=steps)
-
-
-def _weighted_means(points: list[np.ndarray], forces: list[np.ndarray]) -> np.ndarray:
-    """``(2, 3)`` normal-force-weighted mean contact point per finger (plain mean at zero force)."""
-    out = np.full((2, 3), np.nan)
-    for k in range(2):
-        if len(points[k]):
-            w = np.maximum(forces[k], 0.0)
-            w = w if w.sum() > 0 else np.ones(len(w))
-            out[k] = w @ points[k] / w.sum()
-    return out
 
 
 def simulate_seed_mujoco(prepared: Any, scene_pose, grasps: Grasps, gripper: GripperSpec,
