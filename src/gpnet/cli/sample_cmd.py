@@ -97,6 +97,23 @@ def _mass_centre(mesh):
     return np.asarray(mesh.centroid, dtype=np.float64)
 
 
+def scene_pose(object_dir: Path, mesh, seed: int):
+    """``(4, 4)`` world ← object of the scene the candidates are made in: a prepared object's
+    first stable pose seeded by ``seed`` (the pose ``gpnet simulate --protocol seed`` drops it
+    to, and the factory's scene frame), else (a bare ``mesh.obj`` folder, which cannot be
+    dropped) :func:`resting_pose`.  The file stores it with the grasps."""
+    from gpnet.errors import GpnetError
+    from gpnet.objects import load_prepared
+
+    try:
+        prepared = load_prepared(object_dir)
+    except GpnetError:
+        return resting_pose(mesh)
+    from gpnet.render.run import table_scene_pose
+
+    return table_scene_pose(prepared, seed)
+
+
 def resting_pose(mesh):
     """``(4, 4)`` world ← object: the object frame lifted so its lowest vertex is at z = 0."""
     import numpy as np
@@ -159,7 +176,7 @@ def register(app):
             raise MeshError(f"{object_dir / 'mesh.obj'}: not several closed convex groups (--solid parts)")
         gamma = cfg.friction if cfg.friction is not None else (object_friction if object_friction is not None else 0.5)
         rng = np.random.default_rng(seed)
-        pose = resting_pose(mesh)
+        pose = scene_pose(object_dir, mesh, seed)
         com = pose[:3, :3] @ com + pose[:3, 3]  # the torque origin in the same (world) frame
         grasps = sample_candidates(mesh, cfg, rng, object_pose=pose, gripper=spec, friction=gamma, parts=parts)
         # ε depends on the contacts only: score each pair once, then share it across its pitches
@@ -173,7 +190,7 @@ def register(app):
                 pair_eps[start:start + chunk] = ferrari_canny(grasps.contacts[idx], grasps.normals[idx], gamma, com)
                 progress.advance(task, len(idx))
         epsilon = np.repeat(pair_eps, cfg.pitches)[: len(grasps)]
-        write_acronym_h5(out, grasps, object_id=str(object_id), qualities={"epsilon": epsilon})
+        write_acronym_h5(out, grasps, object_id=str(object_id), qualities={"epsilon": epsilon}, scene_pose=pose)
         write_json(sidecar,
                    {"sampling": cfg.to_dict(), "seed": seed, "friction": gamma, "gripper": spec.name,
                     "object_pose": pose.tolist(), "mass_center": [float(v) for v in com], "object_dir": str(object_dir),

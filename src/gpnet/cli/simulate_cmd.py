@@ -7,9 +7,12 @@
 * ``--protocol gpnet`` (default): GPNet's public simulator test
   (:mod:`gpnet.sim.gpnet_protocol`) on ``DIR/<object_id>.obj`` meshes used as they are.
 * ``--protocol seed``: the seed's annotation protocol (:mod:`gpnet.sim.seed_protocol`) on
-  prepared objects ``DIR/<object_id>/`` (``gpnet objects prepare``).  The grasps are in
-  the object frame; each object is dropped to its first stable pose seeded by
-  ``--scene-seed`` and the grasps move with it.
+  prepared objects ``DIR/<object_id>/`` (``gpnet objects prepare``), placed by ``--pose``:
+  at the scene pose the grasp file stores with an object's grasps (``gpnet sample`` writes
+  it; the grasps are then in that scene's world frame), else at its first stable pose
+  seeded by ``--scene-seed`` with the grasps in the object frame moving with it
+  (``--pose stable`` always does this), or standing as the source mesh stood
+  (``--pose as-is``: e.g. predictions made on a view of the mesh as given).
 * ``--engine``: the physics engine (:data:`gpnet.sim.ENGINES`; ``mujoco`` runs the seed
   protocol only).
 * ``--jobs N``: a pool of N worker processes (:func:`gpnet.sim.run_batches`: work units
@@ -52,9 +55,20 @@ def _mesh_targets(objects: Path, object_ids) -> dict:
     return {oid: SimTarget.from_mesh(path, oid) for oid, path in paths.items()}
 
 
-def _prepared_targets(objects: Path, object_ids, scene_seed: int) -> dict:
-    """``{object_id: SimTarget}`` of prepared objects ``objects/<object_id>/`` at their first
-    stable pose seeded by ``scene_seed`` (read and found in the worker that runs them)."""
+POSES = ("auto", "stable", "as-is")
+
+
+def _prepared_targets(objects: Path, object_ids, scene_seed: int, pose: str = "auto",
+                      scene_poses: dict | None = None) -> dict:
+    """``{object_id: SimTarget}`` of prepared objects ``objects/<object_id>/``, placed by ``pose``:
+
+    * ``auto``: at the scene pose the grasp file stores with the object's grasps (world-frame
+      grasps, e.g. ``gpnet sample``'s), else as ``stable``;
+    * ``stable``: at the first stable pose seeded by ``scene_seed`` (found in the worker that
+      runs them), the grasps in the object frame moving with it;
+    * ``as-is``: standing as the source mesh stood (its own frame is the world frame, the
+      grasps in it; e.g. predictions made on a view of the mesh as given).
+    """
     from gpnet.sim import SimTarget
 
     if not objects.is_dir():
@@ -65,7 +79,22 @@ def _prepared_targets(objects: Path, object_ids, scene_seed: int) -> dict:
         raise GpnetError(f"--objects {objects}: no prepared object for {', '.join(missing[:3])}"
                          f"{' and more' if len(missing) > 3 else ''} (expected <object_id>/object.json "
                          f"from `gpnet objects prepare`)")
-    return {oid: SimTarget.at_stable_pose(str(folder), scene_seed, oid) for oid, folder in folders.items()}
+    if pose not in POSES:
+        raise GpnetError(f"--pose {pose!r}: use {', '.join(POSES)}")
+    targets = {}
+    for oid, folder in folders.items():
+        if pose == "as-is":
+            import numpy as np
+
+            from gpnet.objects import load_prepared
+
+            to_object = np.asarray(load_prepared(folder).metadata["source_to_object"], dtype=np.float64)
+            targets[oid] = SimTarget.scene(str(folder), np.linalg.inv(to_object), oid)
+        elif pose == "auto" and scene_poses and oid in scene_poses:
+            targets[oid] = SimTarget.scene(str(folder), scene_poses[oid], oid)
+        else:
+            targets[oid] = SimTarget.at_stable_pose(str(folder), scene_seed, oid)
+    return targets
 
 
 def _require_pyarrow(path: Path) -> None:
@@ -136,6 +165,9 @@ def simulate(
                                       help="gpnet: a new world per grasp, exactly as the original (slower)."),
     gripper: str = typer.Option("gpnet_box", "--gripper", help="seed: the gripper (bundled name or folder)."),
     scene_seed: int = typer.Option(0, "--scene-seed", min=0, help="seed: seeds (>= 0) each object's stable pose and shake."),
+    pose: str = typer.Option("auto", "--pose", help="seed: where each object stands: auto (the scene pose the grasp "
+                             "file stores, e.g. gpnet sample's; else stable), stable (its first stable pose seeded by "
+                             "--scene-seed, grasps in the object frame) or as-is (as the source mesh stood)."),
     top_k_rule: str = typer.Option(SIM_TOP_K_RULE, "--top-k-rule", help=f"How many grasps the top k % is: "
                                    f"{', '.join(TOP_K_RULES)} (gpnet.evaluate.topk)."),
 ) -> None:
@@ -161,7 +193,9 @@ def simulate(
     if protocol_spec(protocol).accepts_mesh:
         targets = _mesh_targets(objects, list(sets))
     else:
-        targets = _prepared_targets(objects, list(sets), scene_seed)
+        from gpnet.grasp import read_scene_poses
+
+        targets = _prepared_targets(objects, list(sets), scene_seed, pose, read_scene_poses(grasps_file))
     config = GpnetProtocolConfig(reuse_world=not fresh_worlds) if protocol == "gpnet" else None  # --fresh-worlds
     batches = {oid: TrialBatch(targets[oid], grasps) for oid, grasps in sets.items()}
     total = sum(len(g) for g in sets.values())

@@ -136,10 +136,15 @@ def read_gpnet_text(path: str | os.PathLike) -> dict[str, Grasps]:
 
 
 # ------------------------------------------------------------------ ACRONYM-style HDF5
-def _write_grasp_group(group, grasps: Grasps, qualities: dict[str, np.ndarray]) -> None:
+def _write_grasp_group(group, grasps: Grasps, qualities: dict[str, np.ndarray], scene_pose=None) -> None:
     g = group.create_group("grasps")
     g.attrs["centre_convention"] = CentreConvention.MIDPOINT.value
     g.attrs["frame"] = "world <- gripper; X closing, Z fingertips->palm, approach -Z; metres"
+    if scene_pose is not None:  # the grasps are in the world frame of this scene
+        pose = np.asarray(scene_pose, dtype=np.float64)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise FileFormatError(f"scene pose: expected a finite (4, 4) matrix, got shape {pose.shape}")
+        g.attrs["scene_pose"] = pose.reshape(16)
     g.create_dataset("transforms", data=grasps.matrices())
     g.create_dataset("widths", data=grasps.widths)
     g.create_dataset("contacts", data=grasps.contacts)
@@ -179,15 +184,20 @@ def _read_grasp_group(group, source: str) -> tuple[Grasps, dict[str, np.ndarray]
 
 
 def write_acronym_h5(path: str | os.PathLike, grasps: Grasps, object_id: str = "",
-                     qualities: dict[str, np.ndarray] | None = None) -> None:
-    """Write grasps (and per-grasp qualities ``(N,)``) to an ACRONYM-style HDF5, atomically."""
+                     qualities: dict[str, np.ndarray] | None = None, scene_pose=None) -> None:
+    """Write grasps (and per-grasp qualities ``(N,)``) to an ACRONYM-style HDF5, atomically.
+
+    ``scene_pose``: ``(4, 4)`` world ← object pose of the scene the (world-frame) grasps were
+    made in, stored with them (:func:`read_scene_poses`), so that a simulation puts the
+    object exactly there.
+    """
     import h5py
 
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs["object_id"] = object_id
             f.attrs["gpnet_format_version"] = FORMAT_VERSION
-            _write_grasp_group(f, grasps, qualities or {})
+            _write_grasp_group(f, grasps, qualities or {}, scene_pose)
 
 
 def read_acronym_h5(path: str | os.PathLike) -> tuple[str, Grasps, dict[str, np.ndarray]]:
@@ -259,6 +269,33 @@ def read_grasp_set_attrs(path: str | os.PathLike) -> dict[str, str]:
                     if not k.startswith("gpnet_") and isinstance(v, (str, bytes))}
     except OSError as exc:
         raise FileFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
+
+
+def read_scene_poses(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """``{object_id: (4, 4) world ← object}`` of the objects whose grasps a file stores with
+    the pose of the scene they are in (``write_acronym_h5(scene_pose=...)``); ``{}`` for text
+    files and for grasps without one (their frame is then the object's)."""
+    path = Path(path)
+    if path.suffix.lower() not in (".h5", ".hdf5"):
+        return {}
+    import h5py
+
+    if not path.is_file():
+        raise FileFormatError(f"{path}: no such file")
+
+    def pose_of(group):
+        value = group["grasps"].attrs.get("scene_pose") if "grasps" in group else None
+        return None if value is None else np.asarray(value, dtype=np.float64).reshape(4, 4)
+
+    try:
+        with h5py.File(path, "r") as f:
+            if "grasps" in f:
+                found = {str(f.attrs.get("object_id", "")) or path.stem: pose_of(f)}
+            else:
+                found = {name: pose_of(f[name]) for name in f.keys()}
+    except (OSError, ValueError) as exc:
+        raise FileFormatError(f"{path}: not a readable HDF5 file with scene poses ({exc})") from None
+    return {k: v for k, v in found.items() if v is not None}
 
 
 def read_grasp_sets(path: str | os.PathLike) -> dict[str, Grasps]:
