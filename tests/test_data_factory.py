@@ -93,30 +93,49 @@ def test_rerun_is_idempotent_and_a_changed_config_is_refused(meshes, reference, 
         generate_dataset([meshes], copy, tiny_config(views_per_scene=3))
 
 
-def test_resume_after_sigkill_at_random_points_equals_an_uninterrupted_run(meshes, reference, tmp_path):
+def _written(out: Path) -> int:
+    """Finished object files in a dataset being made (temporary files not counted)."""
+    folder = out / "objects"
+    return len([p for p in folder.glob("*.h5") if not p.name.startswith(".")]) if folder.is_dir() else 0
+
+
+def _run_killed_at(command: list[str], out: Path, kill_points, env) -> int:
+    """Run ``command`` once per kill point, SIGKILLing it as soon as that many objects are
+    on disk (the progress signal; 0: at its first temporary object file, mid-write); returns
+    the number of kills."""
+    kills = 0
+    for wanted in kill_points:
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        deadline = time.monotonic() + 240
+        while proc.poll() is None and time.monotonic() < deadline:
+            if wanted == 0:
+                folder = out / "objects"
+                if folder.is_dir() and any(p.name.startswith(".") for p in folder.iterdir()):
+                    break
+            elif _written(out) >= wanted:
+                break
+            time.sleep(0.005)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait()
+    return kills
+
+
+def test_resume_after_sigkill_equals_an_uninterrupted_run(meshes, reference, tmp_path):
+    """Killed mid-write of its first object file, then right after one object and after
+    two (kill points set by the objects on disk, not by the clock), the run ends with an
+    uninterrupted run's bytes and no temporary file."""
     out = tmp_path / "killed"
     config_file = tmp_path / "config.json"
     config_file.write_text(tiny_config().to_json())
     command = [sys.executable, "-m", "gpnet.cli.main", "generate", "--objects", str(meshes), "--out", str(out),
                "--config", str(config_file)]
-    rng = np.random.default_rng(0)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    kills, attempts, high = 0, 0, 12.0
-    while kills < 3 and attempts < 12:
-        attempts += 1
-        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        time.sleep(rng.uniform(1.0, high))
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL)
-            kills += 1
-        elif kills == 0:
-            # a fast machine finished before the kill point: start over and kill earlier
-            shutil.rmtree(out, ignore_errors=True)
-            high = max(1.5, high / 2)
-        proc.wait()
+    kills = _run_killed_at(command, out, (0, 1, 2), env)
+    assert kills == 3 and _written(out) == 2
     final = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert final.returncode == 0, final.stderr
-    assert kills >= 1
     assert object_bytes(out) == object_bytes(reference)
     assert manifest_content(out) == manifest_content(reference)
     leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
@@ -210,29 +229,16 @@ def test_mujoco_engine_is_recorded_and_deterministic_across_jobs(meshes, mujoco_
 
 
 def test_resume_after_sigkill_with_the_mujoco_engine(meshes, mujoco_reference, tmp_path):
-    """Killed once right after its first object is written and once early in a run (the
-    progress signal is the objects folder), the run ends with an uninterrupted run's bytes."""
+    """Killed right after its first object is written and after its second (the progress
+    signal is the objects folder), the run ends with an uninterrupted run's bytes."""
     out = tmp_path / "killed"
     config_file = tmp_path / "config.json"
     config_file.write_text(tiny_config(engine="mujoco").to_json())
     command = [sys.executable, "-m", "gpnet.cli.main", "generate", "--objects", str(meshes), "--out", str(out),
                "--config", str(config_file)]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-
-    def written() -> int:
-        return len(list((out / "objects").glob("*.h5"))) if (out / "objects").is_dir() else 0
-
-    kills = 0
-    for wanted in (1, 2):  # kill as soon as `wanted` objects are on disk
-        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        deadline = time.monotonic() + 240
-        while proc.poll() is None and written() < wanted and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL)
-            kills += 1
-        proc.wait()
-    assert kills >= 1 and 1 <= written() < 3
+    kills = _run_killed_at(command, out, (1, 2), env)
+    assert kills >= 1 and 1 <= _written(out) < 3
     final = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert final.returncode == 0, final.stderr
     assert object_bytes(out) == object_bytes(mujoco_reference)

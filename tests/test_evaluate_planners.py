@@ -223,7 +223,7 @@ def test_benchmark_runs_every_planner_on_the_same_views():
 
 
 def test_gpnet_planner_with_a_real_tiny_checkpoint(tmp_path):
-    torch = pytest.importorskip("torch")
+    import torch
     from gpnet.model.checkpoint import save_checkpoint
     from gpnet.model.network import GPNet, GPNetConfig
     from gpnet.model.synthetic import synthetic_view

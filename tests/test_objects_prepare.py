@@ -123,7 +123,6 @@ def test_failures_leave_no_folder(tmp_path, monkeypatch):
 
 
 def test_convex_groups_are_kept_as_parts(tmp_path):
-    pytest.importorskip("manifold3d", reason="the visual mesh is the boolean union of the groups")
     parts = _table()
     source = _groups_obj(tmp_path / "table.obj", parts)
     obj = prepare_object(source, tmp_path / "out", ObjectConfig(decomposition="vhacd"))
@@ -148,7 +147,6 @@ def test_open_groups_fall_back_to_the_whole_mesh(tmp_path):
 
 
 def test_touching_bodies_in_one_group_are_united(tmp_path, monkeypatch):
-    pytest.importorskip("manifold3d", reason="the bodies are united by manifold3d")
     # Two closed boxes sharing one edge, in a single group: merging their vertices makes
     # that edge non-manifold (four faces), so they are repaired one by one and united.
     a = trimesh.creation.box(extents=(0.05, 0.05, 0.05))

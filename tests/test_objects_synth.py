@@ -25,7 +25,6 @@ def test_category_is_watertight_upright_and_in_size_limits(category):
 
 
 def test_mug_has_a_handle_and_bowl_is_hollow():
-    pytest.importorskip("manifold3d", reason="the mug handle is united with the body by manifold3d")
     mug = synthesize("mug", 1, 0)[0]
     assert mug.euler_number == 0  # genus 1: the handle makes a through-hole
     assert synthesize("can", 1, 0)[0].euler_number == 2

@@ -10,8 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
-trimesh = pytest.importorskip("trimesh")
+import trimesh  # noqa: E402  (core dependencies, pybullet too: a broken install must fail, not skip)
 
 from gpnet.cli.main import main  # noqa: E402
 from gpnet.errors import ConfigError, GpnetError, InputError  # noqa: E402

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
-trimesh = pytest.importorskip("trimesh")
+import trimesh  # noqa: E402  (core dependencies, pybullet too: a broken install must fail, not skip)
 
 from gpnet.cli.main import main  # noqa: E402
 from gpnet.evaluate.topk import success_at_k  # noqa: E402

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
-trimesh = pytest.importorskip("trimesh")
+import trimesh  # noqa: E402  (core dependencies, pybullet too: a broken install must fail, not skip)
 
 from gpnet.errors import ConfigError, InputError, MeshError  # noqa: E402
 from gpnet.grasp import CentreConvention, Grasps  # noqa: E402

@@ -15,7 +15,7 @@ from gpnet.sim.mujoco_seed import MujocoSeedRunner, simulate_seed_mujoco
 from sim_objects import make_box_object, standing_pose
 from test_sim_seed import BOX, CASES, GPNET_BOX, top_grasp
 
-mujoco = pytest.importorskip("mujoco")  # a core dependency; the skip only guards odd platforms
+import mujoco  # noqa: E402  (a core dependency: a broken install must fail, not skip)
 
 
 def run_case(tmp_path, outcome: Outcome, gripper=GPNET_BOX):
