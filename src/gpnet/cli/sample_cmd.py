@@ -179,17 +179,17 @@ def register(app):
         pose = scene_pose(object_dir, mesh, seed)
         com = pose[:3, :3] @ com + pose[:3, 3]  # the torque origin in the same (world) frame
         grasps = sample_candidates(mesh, cfg, rng, object_pose=pose, gripper=spec, friction=gamma, parts=parts)
-        # ε depends on the contacts only: score each pair once, then share it across its pitches
+        # ferrari_canny runs one Qhull call per distinct grasp: the pitches of a pair share it
         first = np.flatnonzero(np.r_[True, grasps.groups[1:] != grasps.groups[:-1]]) if len(grasps) else np.zeros(0, int)
-        pair_eps = np.zeros(len(first))
-        chunk = 500
+        epsilon = np.zeros(len(grasps))
+        chunk = 2000
         with Progress(transient=True) as progress:
-            task = progress.add_task("Ferrari–Canny", total=len(first))
-            for start in range(0, len(first), chunk):
-                idx = first[start:start + chunk]
-                pair_eps[start:start + chunk] = ferrari_canny(grasps.contacts[idx], grasps.normals[idx], gamma, com)
-                progress.advance(task, len(idx))
-        epsilon = np.repeat(pair_eps, cfg.pitches)[: len(grasps)]
+            task = progress.add_task("Ferrari–Canny", total=len(grasps))
+            for start in range(0, len(grasps), chunk):
+                part = slice(start, start + chunk)
+                epsilon[part] = ferrari_canny(grasps.contacts[part], grasps.normals[part], gamma, com)
+                progress.advance(task, len(epsilon[part]))
+        pair_eps = epsilon[first]
         write_acronym_h5(out, grasps, object_id=str(object_id), qualities={"epsilon": epsilon}, scene_pose=pose)
         write_json(sidecar,
                    {"sampling": cfg.to_dict(), "seed": seed, "friction": gamma, "gripper": spec.name,
