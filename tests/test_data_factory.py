@@ -246,6 +246,26 @@ def test_resume_after_sigkill_with_the_mujoco_engine(meshes, mujoco_reference, t
     assert [p for p in out.rglob("*") if ".tmp" in p.name] == []
 
 
+def test_a_retried_task_finds_its_object_written_and_does_not_write_it_again(meshes, reference, tmp_path):
+    """Ray re-runs a task whose worker died; if it died after the write, the retry must not
+    regenerate (or rewrite) the object. A damaged file, though, is made again."""
+    from gpnet.data.factory import find_meshes, run_object_task
+
+    out = tmp_path / "ds"
+    shutil.copytree(reference, out)
+    task = next(t for t in find_meshes([meshes]) if t.object_id == "can-s0-000")
+    path = out / "objects" / "can-s0-000.h5"
+    before = path.stat().st_mtime_ns
+    done = run_object_task(task, str(out), tiny_config().to_json())
+    assert done.ok and done.seconds == {} and path.stat().st_mtime_ns == before
+    path.write_bytes(b"not hdf5")
+    done = run_object_task(task, str(out), tiny_config().to_json())
+    assert done.ok and done.seconds["total"] > 0
+    assert path.read_bytes() == (reference / "objects" / "can-s0-000.h5").read_bytes()
+    other = run_object_task(task, str(out), tiny_config(seed=4).to_json())  # another config: regenerated
+    assert other.ok and other.seconds["total"] > 0
+
+
 # ------------------------------------------------------------------ a real local Ray cluster, a worker killed
 def _free_port() -> int:
     import socket

@@ -118,10 +118,8 @@ class DatasetWriter:
 
     def is_done(self, object_id: str) -> bool:
         path = self.object_path(object_id)
-        if not path.is_file():
-            return False
         try:
-            return read_header(path)["config_sha256"] == self.config.sha256()
+            return object_is_complete(path, self.config)
         except DatasetError:
             path.unlink()  # unreadable: regenerate
             return False
@@ -129,7 +127,8 @@ class DatasetWriter:
     # -- record
     def record(self, done: ObjectDone) -> None:
         if done.ok:
-            self.timings[done.object_id] = done.seconds
+            if done.seconds:  # a retried task that found its object written reports no timing
+                self.timings[done.object_id] = done.seconds
             self.failures.pop(done.object_id, None)
         else:
             self.failures[done.object_id] = done.error or "unknown error"
@@ -191,16 +190,31 @@ def _totals(objects: dict) -> dict:
     return total
 
 
+def object_is_complete(path: Path, config: GenerateConfig) -> bool:
+    """Whether ``path`` holds a finished object file made with ``config`` (raises
+    :class:`DatasetError` when the file is there but unreadable)."""
+    return path.is_file() and read_header(path)["config_sha256"] == config.sha256()
+
+
 def run_object_task(task: ObjectTask, root: str, config_json: str) -> ObjectDone:
-    """Generate and write one object (runs in a worker process or a Ray task)."""
+    """Generate and write one object (runs in a worker process or a Ray task).
+
+    Idempotent: a task retried after its worker died *after* writing the object (Ray retries
+    killed tasks) finds the finished file and returns without writing it again."""
     from gpnet.data.pipeline import generate_object
 
     config = GenerateConfig.from_json(config_json)
     root_path = Path(root)
+    path = root_path / "objects" / f"{task.object_id}.h5"
+    try:
+        if object_is_complete(path, config):
+            return ObjectDone(task.object_id, True, {})
+    except DatasetError:
+        pass  # a damaged file: written again below (atomically replaced)
     start = time.perf_counter()
     try:
         record, seconds = generate_object(task.mesh_path, task.object_id, root_path / "prepared", config)
-        write_record(root_path / "objects" / f"{task.object_id}.h5", record)
+        write_record(path, record)
     except GpnetError as exc:
         return ObjectDone(task.object_id, False, {}, error=str(exc))
     except Exception as exc:  # a worker must report, never take the batch down
