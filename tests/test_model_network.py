@@ -9,7 +9,14 @@ import torch
 from gpnet.errors import ConfigError, GpnetError
 from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
-from gpnet.model.proposals import disc_neighbourhood, disc_neighbourhood_naive, pool_neighbourhood, proposal_pairs
+from gpnet.model.proposals import (
+    disc_neighbourhood,
+    disc_neighbourhood_naive,
+    point_candidates,
+    point_candidates_dense,
+    pool_neighbourhood,
+    proposal_pairs,
+)
 from gpnet.model.synthetic import synthetic_view
 
 
@@ -63,6 +70,29 @@ def test_disc_neighbourhood_matches_naive():
         assert (hood.count >= 1).all() and (hood.count <= k).all()
         # the contact itself is always in its neighbourhood
         assert all(int(c) in set(idx[q][ok[q]].tolist()) for q, c in enumerate(ci))
+
+
+@pytest.mark.parametrize("cap", [400, 12])
+def test_point_candidates_kdtree_matches_dense_twin(cap):
+    """The CPU k-d tree path and the dense path give the same neighbour sets (and, with a
+    small cap, the same nearest ``cap``), except for pairs within float error of the radius."""
+    rng = np.random.default_rng(4)
+    pts = torch.tensor(rng.uniform(-0.03, 0.03, (1500, 3)), dtype=torch.float32)
+    fast, slow = point_candidates(pts, 0.011, cap), point_candidates_dense(pts, 0.011, cap)
+    assert fast.valid.sum() > 5 * len(pts) and fast.index.shape[1] <= cap
+    differ = 0
+    for i in range(len(pts)):
+        a = set(fast.index[i][fast.valid[i]].tolist())
+        b = set(slow.index[i][slow.valid[i]].tolist())
+        for j in a ^ b:  # only boundary pairs (or the cap's tie) may differ
+            d = float((pts[i] - pts[j]).norm())
+            sorted_d = np.sort((pts[i] - pts[list(a | b)]).norm(dim=-1).numpy())
+            assert abs(d - 0.011) < 1e-6 or abs(d - sorted_d[min(cap, len(sorted_d)) - 1]) < 1e-6
+            differ += 1
+    assert differ <= 4
+    row = fast.index[0][fast.valid[0]]
+    assert torch.all(row[1:] > row[:-1])  # increasing point index within a row
+    assert torch.allclose(fast.distance[fast.valid], (pts[:, None] - pts[fast.index]).norm(dim=-1)[fast.valid])
 
 
 def test_disc_is_flattened_along_the_axis():

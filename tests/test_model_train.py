@@ -207,7 +207,9 @@ class _DatasetLike(torch.utils.data.Dataset):
 def test_trains_on_a_torch_dataset_of_view_dicts(tmp_path, views):
     ds = _DatasetLike(views)
     row = train(ds, tmp_path / "run", TrainConfig(epochs=1, val_fraction=0.5, **FAST), TINY)
-    assert ds.loads == 4  # object ids came from .index: each view loaded once (2 train + 2 validation)
+    # object ids came from .index: each view loaded once for training and validation (2 + 2),
+    # and the 2 validation views once more for the inference-distribution metrics
+    assert ds.loads == 6
     assert row["val_views"] == 2 and np.isfinite(row["train_total"])
 
 

@@ -7,12 +7,57 @@ units (the cloud divided per axis by ``GPNetConfig.scale``); radii are in those 
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Sequence
 
 import torch
 from torch import nn
 
-from gpnet.model.ops import ball_query, farthest_point_sample, group_points, three_nn_interpolate
+from gpnet.model.ops import ball_query, farthest_point_sample, group_points
+from gpnet.model.ops.three_nn_interpolate import three_nn_weights
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BackbonePlan:
+    """The index structure of one backbone pass: everything that depends on the cloud's
+    points alone (no weights), so it can be computed once per view and reused.
+
+    For a batch of ``B`` clouds of ``N`` points and levels ``l = 0..L-1``:
+        centres[l]: ``(B, npoint_l)`` int FPS indices into level ``l``'s input points;
+        groups[l][s]: ``(B, npoint_l, nsample_s)`` int ball-query indices into the same;
+        interp_index[l]: ``(B, n_l, 3)`` int indices of the three nearest level-``l+1``
+            points of every level-``l`` point (``n_0 = N``);
+        interp_weight[l]: ``(B, n_l, 3)`` float inverse-distance weights (rows sum to 1).
+
+    Distances are measured in the backbone's normalised units, so a rotation of the cloud
+    about the world Z axis leaves the plan unchanged when the normalisation scales x and y
+    alike (:meth:`gpnet.model.network.GPNet.plan_is_yaw_invariant`).
+    """
+
+    centres: tuple
+    groups: tuple
+    interp_index: tuple
+    interp_weight: tuple
+
+    def compact(self) -> "BackbonePlan":
+        """The same plan on the CPU with int16 indices where they fit (a quarter of the
+        memory), for caches; :meth:`to` restores int64."""
+        fits = all(int(t.max()) < 2 ** 15 for level in self.groups for t in level if t.numel())
+
+        def small(t):
+            return t.to(device="cpu", dtype=torch.int16 if fits else t.dtype)
+        return BackbonePlan(tuple(small(t) for t in self.centres),
+                            tuple(tuple(small(g) for g in level) for level in self.groups),
+                            tuple(small(t) for t in self.interp_index), tuple(w.cpu() for w in self.interp_weight))
+
+    def to(self, device) -> "BackbonePlan":
+        """On ``device`` with int64 indices (what the gathers take)."""
+        def idx(t):
+            return t.to(device=device, dtype=torch.long)
+        return BackbonePlan(tuple(idx(t) for t in self.centres),
+                            tuple(tuple(idx(g) for g in level) for level in self.groups),
+                            tuple(idx(t) for t in self.interp_index),
+                            tuple(w.to(device) for w in self.interp_weight))
 
 
 def shared_mlp(widths: Sequence[int], norm: str = "none", last_activation: bool = True) -> nn.Sequential:
@@ -44,17 +89,24 @@ class SetAbstractionMSG(nn.Module):
         self.mlps = nn.ModuleList(shared_mlp((in_channels + 3,) + tuple(m), norm) for m in mlps)
         self.out_channels = sum(m[-1] for m in mlps)
 
-    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """``xyz (B, N, 3)``, ``features (B, N, C)`` or None → ``(B, npoint, 3)``, ``(B, npoint, C')``."""
-        with torch.no_grad():
-            centre_idx = farthest_point_sample(xyz, self.npoint)
+    @torch.no_grad()
+    def plan(self, xyz: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+        """FPS centre indices ``(B, npoint)`` and one ball-query index ``(B, npoint, nsample)``
+        per scale, of ``xyz (B, N, 3)``."""
+        centre_idx = farthest_point_sample(xyz, self.npoint)
+        centres = group_points(xyz, centre_idx)
+        sq_dist = torch.cdist(centres, xyz).square_()  # shared by the scales
+        return centre_idx, tuple(ball_query(xyz, centres, r, k, sq_dist) for r, k in zip(self.radii, self.nsamples))
+
+    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None, centre_idx: torch.Tensor | None = None,
+                groups: Sequence[torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """``xyz (B, N, 3)``, ``features (B, N, C)`` or None → ``(B, npoint, 3)``, ``(B, npoint, C')``;
+        ``centre_idx``/``groups``: this level's :meth:`plan` (computed when not given)."""
+        if centre_idx is None or groups is None:
+            centre_idx, groups = self.plan(xyz)
         centres = group_points(xyz, centre_idx)
         outputs = []
-        with torch.no_grad():
-            sq_dist = torch.cdist(centres, xyz).square_()  # shared by the scales
-        for radius, nsample, mlp in zip(self.radii, self.nsamples, self.mlps):
-            with torch.no_grad():
-                idx = ball_query(xyz, centres, radius, nsample, sq_dist)
+        for idx, mlp in zip(groups, self.mlps):
             grouped = group_points(xyz, idx) - centres[:, :, None, :]
             if features is not None:
                 grouped = torch.cat([grouped, group_points(features, idx)], dim=-1)
@@ -70,8 +122,10 @@ class FeaturePropagation(nn.Module):
         self.mlp = shared_mlp((in_channels,) + tuple(widths), norm)
         self.out_channels = widths[-1]
 
-    def forward(self, fine_xyz, coarse_xyz, fine_features, coarse_features):
-        up = three_nn_interpolate(fine_xyz, coarse_xyz, coarse_features)
+    def forward(self, fine_features, coarse_features, index, weight):
+        """``index``/``weight (B, n, 3)``: the fine points' three nearest coarse points
+        (:func:`gpnet.model.ops.three_nn_interpolate.three_nn_weights`)."""
+        up = (group_points(coarse_features, index) * weight[..., None]).sum(-2)
         if fine_features is not None:
             up = torch.cat([up, fine_features], dim=-1)
         return self.mlp(up)
@@ -102,13 +156,28 @@ class PointNet2Backbone(nn.Module):
         self.head = shared_mlp((coarse, feature_dim), norm)
         self.out_channels = feature_dim
 
-    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
-        xyzs, feats = [xyz], [None]
+    @torch.no_grad()
+    def plan(self, xyz: torch.Tensor) -> BackbonePlan:
+        """The :class:`BackbonePlan` of normalised clouds ``xyz (B, N, 3)``."""
+        xyzs, centres, groups = [xyz], [], []
         for sa in self.sa:
-            x, f = sa(xyzs[-1], feats[-1])
+            c, g = sa.plan(xyzs[-1])
+            centres.append(c)
+            groups.append(g)
+            xyzs.append(group_points(xyzs[-1], c))
+        weights = [three_nn_weights(xyzs[i], xyzs[i + 1]) for i in range(len(self.fp))]
+        return BackbonePlan(tuple(centres), tuple(groups), tuple(w[0] for w in weights), tuple(w[1] for w in weights))
+
+    def forward(self, xyz: torch.Tensor, plan: BackbonePlan | None = None) -> torch.Tensor:
+        """Per-point features of ``xyz (B, N, 3)``; ``plan``: its :meth:`plan` (computed when
+        not given; must be the plan of these points, or of a yaw rotation of them)."""
+        plan = plan if plan is not None else self.plan(xyz)
+        xyzs, feats = [xyz], [None]
+        for sa, c, g in zip(self.sa, plan.centres, plan.groups):
+            x, f = sa(xyzs[-1], feats[-1], c, g)
             xyzs.append(x)
             feats.append(f)
         up = feats[-1]
         for i in reversed(range(len(self.fp))):
-            up = self.fp[i](xyzs[i], xyzs[i + 1], feats[i], up)
+            up = self.fp[i](feats[i], up, plan.interp_index[i], plan.interp_weight[i])
         return self.head(up)

@@ -38,7 +38,7 @@ from torch import nn
 from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
 from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
-from gpnet.model.backbone import PointNet2Backbone, shared_mlp
+from gpnet.model.backbone import BackbonePlan, PointNet2Backbone, shared_mlp
 from gpnet.model.heads import AntipodalHead, GraspHead, RegressionHead
 from gpnet.model.proposals import Candidates, disc_neighbourhood, point_candidates, pool_neighbourhood
 
@@ -223,7 +223,8 @@ class GPNet(nn.Module):
         self.register_buffer("scale", torch.tensor(config.scale, dtype=torch.float32), persistent=False)
         self.register_buffer("grid", grid_anchors(config.grid_cells, config.grid_size), persistent=False)
 
-    def forward(self, points, prop_point, prop_anchor, grasp_point, grasp_centre, grasp_cos, decoded: int = 0):
+    def forward(self, points, prop_point, prop_anchor, grasp_point, grasp_centre, grasp_cos, decoded: int = 0,
+                plan: BackbonePlan | None = None, candidates: Candidates | None = None):
         """The training pass (one view; a real ``forward`` so that DDP can synchronise it).
 
         Args:
@@ -232,12 +233,14 @@ class GPNet(nn.Module):
             decoded: also score, with the grasp head, the grasps decoded from the first
                 ``decoded`` proposals (centre and cos θ from heads 1–2, detached), as the
                 pipeline does at inference (see :class:`gpnet.model.train.TrainConfig`).
+            plan, candidates: this cloud's :meth:`plan` and :meth:`candidates` when already
+                known (a training cache); computed when not given.
         Returns:
             antipodal logits ``(Q,)``, offsets ``(Q, 3)``, cos ``(Q,)``, grasp logits
             ``(R + decoded,)`` (the GT grasps', then the decoded ones').
         """
-        features = self.point_features(points)
-        candidates = self.candidates(points)
+        features = self.point_features(points, plan)
+        candidates = candidates if candidates is not None else self.candidates(points)
         anti, offsets, cos = self.score_proposals(points, features, prop_point, prop_anchor, candidates=candidates)
         if decoded > 0:
             centres = self.decode_centres(prop_anchor[:decoded], offsets[:decoded].detach())
@@ -248,12 +251,24 @@ class GPNet(nn.Module):
         return anti, offsets, cos, grasp
 
     # ------------------------------------------------------------------ stage 1
-    def point_features(self, points: torch.Tensor) -> torch.Tensor:
-        """``(P, 3)`` or ``(B, P, 3)`` cloud (m, world) → ``(P, local_dim)`` / ``(B, P, local_dim)``."""
+    def point_features(self, points: torch.Tensor, plan: BackbonePlan | None = None) -> torch.Tensor:
+        """``(P, 3)`` or ``(B, P, 3)`` cloud (m, world) → ``(P, local_dim)`` / ``(B, P, local_dim)``;
+        ``plan``: the cloud's :meth:`plan` (batched as ``points`` is), computed when not given."""
         batched = points.dim() == 3
         x = points if batched else points[None]
-        f = self.project(self.backbone(x / self.scale))
+        f = self.project(self.backbone(x / self.scale, plan))
         return f if batched else f[0]
+
+    def plan(self, points: torch.Tensor) -> BackbonePlan:
+        """The backbone's index structure (:class:`BackbonePlan`) of a ``(P, 3)`` cloud (m),
+        batched as ``(1, ...)``."""
+        return self.backbone.plan((points if points.dim() == 3 else points[None]) / self.scale)
+
+    @property
+    def plan_is_yaw_invariant(self) -> bool:
+        """Whether a rotation about the world Z axis leaves :meth:`plan` and :meth:`candidates`
+        unchanged (the normalisation scales x and y alike)."""
+        return self.config.scale[0] == self.config.scale[1]
 
     def anchors(self, points: torch.Tensor) -> torch.Tensor:
         """``(A, 3)`` anchors (m) inside the cloud's bounding box (see :func:`anchors_in_bbox`)."""

@@ -58,12 +58,61 @@ class Candidates:
 
 def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:
     """The :class:`Candidates` of every point of ``points (P, 3)`` (m), computed once per cloud
-    and shared by every proposal (dense distances in row chunks, then a sparse selection)."""
+    and shared by every proposal.
+
+    On the CPU the pairs within ``radius`` come from a k-d tree (scipy); on other devices
+    from dense distances in row chunks (:func:`point_candidates_dense`, also the twin the
+    tests compare with).  Both keep ``distance < radius`` measured in ``points``' dtype.
+    """
+    if points.device.type != "cpu" or points.shape[0] == 0:
+        return point_candidates_dense(points, radius, cap, chunk)
+    from scipy.spatial import cKDTree
+
+    x = points.detach().numpy()
+    tree = cKDTree(x.astype(np.float64))
+    # a hair beyond the radius, then the exact test in the points' dtype below
+    pairs = tree.query_pairs(radius * (1 + 1e-6) + 1e-9, output_type="ndarray")
+    p = x.shape[0]
+    rows = np.concatenate([np.arange(p), pairs[:, 0], pairs[:, 1]])
+    cols = np.concatenate([np.arange(p), pairs[:, 1], pairs[:, 0]])
+    dist = np.linalg.norm(x[rows] - x[cols], axis=1)
+    keep = (dist < radius) | (rows == cols)
+    rows, cols, dist = rows[keep], cols[keep], dist[keep]
+    count = np.bincount(rows, minlength=p)
+    if count.max() > cap:  # dense clouds: keep the cap nearest of each row
+        order = np.lexsort((cols, dist, rows))
+        rows, cols, dist = rows[order], cols[order], dist[order]
+        rank = np.arange(len(rows)) - (np.cumsum(count) - count)[rows]
+        keep = rank < cap
+        rows, cols, dist = rows[keep], cols[keep], dist[keep]
+    order = np.argsort(rows * p + cols, kind="stable")  # row-major, columns ascending
+    return _pack_candidates(torch.from_numpy(rows[order]), torch.from_numpy(cols[order]),
+                            torch.from_numpy(dist[order]), p, points)
+
+
+def _pack_candidates(rows: torch.Tensor, cols: torch.Tensor, dist: torch.Tensor, p: int, points) -> Candidates:
+    count = torch.bincount(rows, minlength=p)
+    width = max(int(count.max()) if p else 1, 1)
+    start = torch.cumsum(count, 0) - count
+    slot = torch.arange(rows.shape[0], device=points.device) - start[rows]
+    index = torch.zeros(p, width, dtype=torch.long, device=points.device)
+    distance = torch.full((p, width), float("inf"), dtype=points.dtype, device=points.device)
+    valid = torch.zeros(p, width, dtype=torch.bool, device=points.device)
+    index[rows, slot] = cols
+    distance[rows, slot] = dist
+    valid[rows, slot] = True
+    return Candidates(index, distance, valid)
+
+
+def point_candidates_dense(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:
+    """:func:`point_candidates` from dense distances in row chunks (any device)."""
     p = points.shape[0]
     rows_all, cols_all, dist_all = [], [], []
     for s in range(0, p, chunk):
         d = torch.cdist(points[s:s + chunk], points)
         inside = d < radius
+        inside[torch.arange(inside.shape[0], device=points.device), torch.arange(s, s + inside.shape[0],
+                                                                                 device=points.device)] = True
         r, c = torch.nonzero(inside, as_tuple=True)  # row-major: columns ascending within a row
         over = torch.nonzero(torch.bincount(r, minlength=d.shape[0]) > cap).view(-1)
         if over.numel():  # dense clouds: keep the cap nearest
@@ -76,18 +125,10 @@ def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int =
         rows_all.append(r + s)
         cols_all.append(c)
         dist_all.append(d[r, c])
-    rows, cols, dist = torch.cat(rows_all), torch.cat(cols_all), torch.cat(dist_all)
-    count = torch.bincount(rows, minlength=p)
-    width = max(int(count.max()) if p else 1, 1)
-    start = torch.cumsum(count, 0) - count
-    slot = torch.arange(rows.shape[0], device=points.device) - start[rows]
-    index = torch.zeros(p, width, dtype=torch.long, device=points.device)
-    distance = torch.full((p, width), float("inf"), dtype=points.dtype, device=points.device)
-    valid = torch.zeros(p, width, dtype=torch.bool, device=points.device)
-    index[rows, slot] = cols
-    distance[rows, slot] = dist
-    valid[rows, slot] = True
-    return Candidates(index, distance, valid)
+    if not rows_all:
+        z = torch.zeros(0, dtype=torch.long, device=points.device)
+        return _pack_candidates(z, z, z.to(points.dtype), p, points)
+    return _pack_candidates(torch.cat(rows_all), torch.cat(cols_all), torch.cat(dist_all), p, points)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,20 @@ exactly as the uninterrupted one would (same machine, same thread count).
 
 Validation holds out whole objects (``val_fraction`` of the object ids, seeded) and reports
 per epoch: losses, antipodal and grasp classifier accuracy / precision / recall (at 0.5),
-the centre error (m) and the cos θ error of the regression on antipodal positives.
+the centre error (m) and the cos θ error of the regression on antipodal positives (all on
+the balanced training sampler); and, on up to ``inference_val_views`` of those views, the
+inference distribution (:func:`evaluate_inference`): antipodal precision / recall over the
+proposals inference scores (every pair of the view, or the same random subset of it), the
+grasps per view the default pipeline keeps, and their rule-based success@10 % against the
+view's annotated grasps.
+
+Speed: what depends only on a view's points (the backbone's FPS / ball-query /
+interpolation indices) is computed once per view and cached (``cache_geometry``); the
+cached and uncached steps give the same loss.  ``yaw_augmentation`` rotates each step's
+view about the world Z axis (:mod:`gpnet.model.augment`; the cache stays valid);
+``weight_repeats`` weights instead of repeating scarce examples
+(:mod:`gpnet.model.losses`); ``lr_schedule="cosine"`` decays the learning rate to
+``lr_min_fraction`` of ``lr`` over the run's steps.
 
 Several processes: run the same command under ``torchrun --nproc_per_node N``; each rank
 takes every N-th view of the epoch order (padded so that all ranks take equally many
@@ -46,7 +59,9 @@ from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.io import atomic_write_text, file_sha256, write_json
 from gpnet.model.batch import as_view, object_ids_of, open_source
 from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
-from gpnet.model.losses import closest_cos_error, decoded_grasp_labels, gpnet_loss, sample_step_targets
+from gpnet.model.augment import rotate_view, yaw_matrix
+from gpnet.model.backbone import BackbonePlan
+from gpnet.model.losses import OFFSET_LOSSES, closest_cos_error, decoded_grasp_labels, gpnet_loss, sample_step_targets
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
 
 METRIC_COLUMNS = (
@@ -56,6 +71,8 @@ METRIC_COLUMNS = (
     "val_antipodal_accuracy", "val_antipodal_precision", "val_antipodal_recall",
     "val_grasp_accuracy", "val_grasp_precision", "val_grasp_recall",
     "val_centre_error_m", "val_cos_error",
+    "val_inference_views", "val_pairs_precision", "val_pairs_recall", "val_grasps_mean", "val_rule_success10",
+    "lr",
 )
 _LOSS_TERMS = ("total", "antipodal", "grasp", "offset", "angle", "decoded")
 
@@ -89,7 +106,15 @@ class TrainConfig(StageConfig):
     decoded_cos_tolerance: float = 0.2
     val_fraction: float = 0.2
     max_val_views: int = 200
+    inference_val_views: int = 40
     checkpoint_every: int = 10
+    cache_geometry: bool = True
+    fresh_subsample: bool = False
+    yaw_augmentation: bool = False
+    weight_repeats: bool = False
+    offset_loss: str = "mean"
+    lr_schedule: str = "constant"
+    lr_min_fraction: float = 0.05
 
     def validate(self) -> None:
         owner = "TrainConfig"
@@ -104,12 +129,31 @@ class TrainConfig(StageConfig):
                 and self.decoded_grasps_per_view >= 0, owner, "decoded_grasps_per_view must be an int >= 0")
         require_positive(owner, decoded_centre_tolerance=self.decoded_centre_tolerance,
                          decoded_cos_tolerance=self.decoded_cos_tolerance)
+        require(isinstance(self.inference_val_views, int) and self.inference_val_views >= 0, owner,
+                "inference_val_views must be an int >= 0")
+        for name in ("cache_geometry", "fresh_subsample", "yaw_augmentation", "weight_repeats"):
+            require(isinstance(getattr(self, name), bool), owner, f"{name} must be true or false")
+        require(self.offset_loss in OFFSET_LOSSES, owner, f"offset_loss must be one of {OFFSET_LOSSES}")
+        require(self.lr_schedule in LR_SCHEDULES, owner, f"lr_schedule must be one of {LR_SCHEDULES}")
+        require(0.0 <= self.lr_min_fraction <= 1.0, owner, "lr_min_fraction must be in [0, 1]")
         for name in ("positive_fraction", "grasp_positive_fraction", "unlabelled_negative_fraction", "val_fraction"):
             v = getattr(self, name)
             require(0.0 <= v <= 1.0 if name != "val_fraction" else 0.0 <= v < 1.0, owner, f"{name} out of range: {v}")
 
     # settings that may change when a run is resumed
-    RESUMABLE_CHANGES = ("epochs", "max_val_views", "checkpoint_every")
+    RESUMABLE_CHANGES = ("epochs", "max_val_views", "inference_val_views", "checkpoint_every", "cache_geometry")
+
+
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def learning_rate(config: TrainConfig, step: int, total_steps: int) -> float:
+    """The learning rate of optimiser step ``step`` (0-based) of a run of ``total_steps``."""
+    if config.lr_schedule == "constant" or total_steps <= 1:
+        return config.lr
+    t = min(max(step / (total_steps - 1), 0.0), 1.0)
+    low = config.lr * config.lr_min_fraction
+    return low + (config.lr - low) * 0.5 * (1.0 + np.cos(np.pi * t))
 
 
 # ---------------------------------------------------------------------------- distributed
@@ -172,9 +216,43 @@ def split_objects(object_ids: Sequence[str], val_fraction: float, seed: int) -> 
 
 
 # ---------------------------------------------------------------------------- one view
-def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int):
+class GeometryCache:
+    """Per-view cache of what depends only on a view's points: the prepared cloud ``(P, 3)``
+    float32 (m, world, before augmentation) and its :class:`BackbonePlan` (int16 indices),
+    keyed by ``(view index, cloud seed)``.  About 0.25 MB per view at the default sizes."""
+
+    def __init__(self):
+        self.entries: dict[tuple[int, int], tuple[torch.Tensor, BackbonePlan]] = {}
+
+    def get(self, model: GPNet, points: np.ndarray, key: tuple[int, int], cloud_seed: int) -> tuple[torch.Tensor, BackbonePlan]:
+        if len(points) <= model.config.max_points:  # not subsampled: the seed does not matter
+            key = (key[0], -1)
+        hit = self.entries.get(key)
+        if hit is None:
+            x = prepare_cloud(points, model.config, seed=cloud_seed)
+            hit = self.entries[key] = (x, model.plan(x.to(next(model.parameters()).device)).compact())
+        return hit
+
+
+def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int,
+                      cache: GeometryCache | None = None, key: tuple[int, int] | None = None, yaw: float = 0.0):
+    """The prepared cloud, the step's sampled targets and the backbone plan (None without
+    a cache) of one view, rotated by ``yaw`` (rad) about world Z first."""
     mc = model.config
-    x = prepare_cloud(view.points, mc, seed=cloud_seed).to(device)
+    plan = None
+    if cache is not None and (key is None or key[1] == -1 or len(view.points) <= mc.max_points):
+        # (a fresh subsample of a large cloud, key (view, seed), is not worth keeping)
+        x, plan = cache.get(model, view.points, key if key is not None else (cloud_seed, -1), cloud_seed)
+        plan = plan.to(device)
+    else:
+        x = prepare_cloud(view.points, mc, seed=cloud_seed)
+    if yaw:
+        if not model.plan_is_yaw_invariant:
+            raise ConfigError("yaw augmentation needs a model whose scale is the same in x and y")
+        r = yaw_matrix(yaw)
+        x = torch.from_numpy((x.double().numpy() @ r.T).astype(np.float32))
+        view = rotate_view(view, r)
+    x = x.to(device)
     anchors = model.anchors(x)
     if anchors.shape[0] == 0:
         raise InputError("no anchors inside the cloud's bounding box")
@@ -182,23 +260,23 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
                            anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
     st = sample_step_targets(x, anchors, targets, rng, config.proposals_per_view, config.positive_fraction,
                              config.grasps_per_view, config.grasp_positive_fraction,
-                             config.unlabelled_negative_fraction, mc.pair_radius)
-    return x, st
+                             config.unlabelled_negative_fraction, mc.pair_radius, config.weight_repeats)
+    return x, st, plan
 
 
-def _step_loss(module, model: GPNet, x, st, config: TrainConfig) -> tuple[dict, tuple]:
+def _step_loss(module, model: GPNet, x, st, config: TrainConfig, plan: BackbonePlan | None = None) -> tuple[dict, tuple]:
     """One view's forward pass (through ``module``: the model or its DDP wrapper) and loss
     terms; returns the terms and the network outputs (grasp logits of the GT grasps only)."""
     n_pos = int((st.prop_label > 0.5).sum())
     d = min(config.decoded_grasps_per_view, n_pos)
     anti, offsets, cos, grasp = module(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
-                                       st.grasp_cos, decoded=d)
+                                       st.grasp_cos, decoded=d, plan=plan)
     labels = None
     if d:
         labels = decoded_grasp_labels(st, offsets[:d], cos[:d], model.config.anchor_radius,
                                       config.decoded_centre_tolerance, config.decoded_cos_tolerance)
     terms = gpnet_loss(anti, offsets, cos, grasp, st, config.offset_weight, config.angle_weight, labels,
-                       config.decoded_weight)
+                       config.decoded_weight, config.offset_loss)
     return terms, (anti, offsets, cos, grasp[:grasp.shape[0] - d])
 
 
@@ -229,7 +307,7 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
         for i in indices:
             rng = np.random.default_rng([seed, 99, int(i)])
             try:
-                x, st = _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=int(i))
+                x, st, _ = _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=int(i))
             except InputError:
                 continue
             terms, (anti, offsets, cos, grasp) = _step_loss(model, model, x, st, config)
@@ -243,6 +321,75 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
                                     float(has.sum())]])
     model.train(was_training)
     return out
+
+
+def evaluate_inference(model: GPNet, source: Sequence, indices: Sequence[int], device, seed: int,
+                       predict_config=None, rule_config=None) -> np.ndarray:
+    """Validation on the distribution inference sees, summed over views: ``[n, tp, fp, fn,
+    grasps, rule success@10 % (percent), views with grasps]``.
+
+    Per view: the antipodal head scores the proposals :func:`gpnet.model.inference.predict_cloud`
+    scores (every (point, anchor) pair within ``pair_radius``, or the same seeded random
+    subset of ``max_proposals``), labelled by the view's targets (a pair is positive when an
+    annotated grasp's centre lies within the anchor radius of the anchor, as in training);
+    then the whole default pipeline (``predict_config``, no camera) runs and its grasps are
+    matched by rule (:func:`gpnet.evaluate.rule.match_predictions`, ``rule_config``) against
+    the view's successful annotated grasps.
+    """
+    from gpnet.evaluate.config import RuleConfig
+    from gpnet.evaluate.rule import match_predictions
+    from gpnet.grasp import Grasps
+    from gpnet.model.inference import PredictConfig, predict_cloud
+    from gpnet.model.proposals import proposal_pairs
+
+    predict_config = predict_config or PredictConfig(seed=seed)
+    rule_config = rule_config or RuleConfig()
+    out = np.zeros(7)
+    mc = model.config
+    was_training = model.training
+    model.eval()
+    with torch.no_grad():
+        for i in indices:
+            view = as_view(source[i])
+            try:
+                x = prepare_cloud(view.points, mc, seed=int(i)).to(device)
+            except InputError:
+                continue
+            anchors = model.anchors(x)
+            if anchors.shape[0] == 0:
+                continue
+            targets = view_targets(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
+                                   anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
+            pi, ai = proposal_pairs(x, anchors, torch.arange(x.shape[0], device=x.device), mc.pair_radius)
+            if pi.shape[0] > predict_config.max_proposals:
+                g = torch.Generator().manual_seed(predict_config.seed)
+                pick = torch.sort(torch.randperm(pi.shape[0], generator=g)[:predict_config.max_proposals]).values
+                pi, ai = pi[pick.to(x.device)], ai[pick.to(x.device)]
+            features = model.point_features(x)
+            logits, _, _ = model.score_proposals(x, features, pi, anchors[ai])
+            positive = set((targets.pos_point * anchors.shape[0] + targets.pos_anchor).tolist())
+            label = torch.tensor([k in positive for k in (pi * anchors.shape[0] + ai).cpu().tolist()], dtype=torch.bool)
+            pred = (logits > 0).cpu()
+            grasps = predict_cloud(model, x, predict_config)
+            ok = view.gt_success
+            positives = Grasps.from_contacts(view.gt_contacts[ok, 0], view.gt_contacts[ok, 1],
+                                             np.arccos(np.clip(view.gt_cos[ok], -1, 1)))
+            success = float(match_predictions(grasps, positives, rule_config).success_percent([10.0])[0]) \
+                if len(grasps) else 0.0
+            out += [1, float((pred & label).sum()), float((pred & ~label).sum()), float((~pred & label).sum()),
+                    len(grasps), success, float(len(grasps) > 0)]
+    model.train(was_training)
+    return out
+
+
+def inference_metrics(sums: np.ndarray) -> dict[str, float]:
+    """Epoch-row metrics of :func:`evaluate_inference`'s sums."""
+    n, tp, fp, fn, grasps, success, _ = sums
+    if n == 0:
+        return {"val_inference_views": 0}
+    return {"val_inference_views": int(n), "val_pairs_precision": tp / (tp + fp) if tp + fp else float("nan"),
+            "val_pairs_recall": tp / (tp + fn) if tp + fn else float("nan"), "val_grasps_mean": grasps / n,
+            "val_rule_success10": success / n}
 
 
 def validation_metrics(sums: np.ndarray) -> dict[str, float]:
@@ -388,6 +535,10 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
         ddp = DistributedDataParallel(model, device_ids=[d.device.index] if d.device.type == "cuda" else None)
     board = _tensorboard(out / "tensorboard") if d.main else None
     row: dict[str, Any] = history[-1] if history else {}
+    cache = GeometryCache() if config.cache_geometry else None
+    steps_per_epoch = -(-len(train_idx) // d.world)
+    total_steps = config.epochs * steps_per_epoch
+    lr = learning_rate(config, step, total_steps)
     bar = _progress(progress and d.main)
     with bar:
         for epoch in range(start_epoch, config.epochs):
@@ -401,19 +552,27 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
             model.train()
             for s, first_choice in enumerate(mine):
                 rng = np.random.default_rng([config.seed, epoch, s, d.rank])
-                x = st = None
+                yaw = float(np.random.default_rng([config.seed, epoch, s, d.rank, 1]).uniform(0.0, 2.0 * np.pi)) \
+                    if config.yaw_augmentation else 0.0
+                x = st = plan = None
                 for attempt in range(len(mine)):  # a view with too few points: take the next one
                     vi = int(mine[(s + attempt) % len(mine)])
+                    cloud_seed = int(np.random.default_rng([config.seed, epoch, vi, 2]).integers(2 ** 31)) \
+                        if config.fresh_subsample else vi
                     try:
-                        x, st = _view_step_inputs(model, as_view(source[vi]), config, rng, d.device, cloud_seed=vi)
+                        x, st, plan = _view_step_inputs(model, as_view(source[vi]), config, rng, d.device, cloud_seed,
+                                                        cache, (vi, cloud_seed if config.fresh_subsample else -1), yaw)
                         break
                     except InputError:
                         sums[-1] += 1
                 if x is None:
                     raise InputError("no training view has enough points for the network")
-                terms, _ = _step_loss(ddp, model, x, st, config)
+                terms, _ = _step_loss(ddp, model, x, st, config, plan)
                 optimizer.zero_grad(set_to_none=True)
                 terms["total"].backward()
+                lr = learning_rate(config, step, total_steps)
+                for group in optimizer.param_groups:
+                    group["lr"] = lr
                 optimizer.step()
                 step += 1
                 sums[:len(_LOSS_TERMS)] += [float(terms[k].detach()) for k in _LOSS_TERMS]
@@ -428,6 +587,11 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
                    "skipped_views": int(sums[-1])}
             row.update({f"train_{k}": float(sums[i] / n_steps) for i, k in enumerate(_LOSS_TERMS)})
             row.update(validation_metrics(val))
+            if config.inference_val_views:
+                chosen = val_idx[:config.inference_val_views]
+                row.update(inference_metrics(_all_sum(evaluate_inference(model, source, chosen[d.rank::d.world],
+                                                                         d.device, config.seed), d)))
+            row["lr"] = lr
             history.append(row)
             score = float(row.get("val_total", row["train_total"]))
             if d.main:
@@ -478,4 +642,5 @@ def _progress(enabled: bool):
     return p
 
 
-__all__ = ["TrainConfig", "train", "split_objects", "evaluate_views", "validation_metrics"]
+__all__ = ["TrainConfig", "train", "split_objects", "evaluate_views", "validation_metrics", "evaluate_inference",
+           "inference_metrics", "learning_rate", "GeometryCache"]

@@ -9,7 +9,7 @@ from gpnet.model.ops.ball_query import ball_query, ball_query_naive
 from gpnet.model.ops.farthest_point_sample import farthest_point_sample, farthest_point_sample_naive
 from gpnet.model.ops.group_points import group_points, group_points_naive
 from gpnet.model.ops.normals import estimate_normals, estimate_normals_naive
-from gpnet.model.ops.three_nn_interpolate import three_nn_interpolate, three_nn_interpolate_naive
+from gpnet.model.ops.three_nn_interpolate import three_nn_interpolate, three_nn_interpolate_naive, three_nn_weights
 
 __all__ = [
     "ball_query",
@@ -22,4 +22,5 @@ __all__ = [
     "group_points_naive",
     "three_nn_interpolate",
     "three_nn_interpolate_naive",
+    "three_nn_weights",
 ]

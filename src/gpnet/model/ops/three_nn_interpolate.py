@@ -23,11 +23,19 @@ def three_nn_interpolate(unknown: torch.Tensor, known: torch.Tensor, known_featu
     Returns:
         ``(B, n, C)`` interpolated features.
     """
-    k = min(3, known.shape[1])
-    dist, idx = torch.cdist(unknown, known).topk(k, dim=-1, largest=False, sorted=True)
-    weight = 1.0 / (dist + _EPS)
-    weight = weight / weight.sum(-1, keepdim=True)
+    idx, weight = three_nn_weights(unknown, known)
     return (group_points(known_features, idx) * weight[..., None]).sum(-2)
+
+
+def three_nn_weights(unknown: torch.Tensor, known: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The interpolation of :func:`three_nn_interpolate` without the features: ``index (B, n, k)``
+    int64 of the ``k = min(3, m)`` nearest known points and ``weight (B, n, k)`` (rows sum to 1)."""
+    k = min(3, known.shape[1])
+    with torch.no_grad():
+        dist, idx = torch.cdist(unknown, known).topk(k, dim=-1, largest=False, sorted=True)
+        weight = 1.0 / (dist + _EPS)
+        weight = weight / weight.sum(-1, keepdim=True)
+    return idx, weight
 
 
 def three_nn_interpolate_naive(unknown, known, known_features) -> np.ndarray:

@@ -1,0 +1,90 @@
+"""Training speed: views per second per core of one training step, before and after the
+per-view geometry cache, on the same views.
+
+Settings, each timed over the same ``--steps`` views (after one warm-up pass that also
+fills the cache):
+
+* ``before``  — no geometry cache, point candidates from dense distances (the training
+  step as it was before the cache and the k-d tree);
+* ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices from
+  the cache, point candidates from a k-d tree;
+* ``cached + weight_repeats`` — also weighting instead of repeating scarce examples (fewer
+  rows per step when a view has few annotated grasps);
+* ``cached + yaw`` — with yaw augmentation (the cache stays valid under it).
+
+Model and loss settings are the shipped checkpoint's recipe (compact model, 256 decoded
+grasps, angle weight 1).  With ``--threads 1`` (default) the wall time estimates one core;
+the process CPU time is printed too (what the figure would be on an idle machine).
+
+    python benchmarks/train.py --data DATASET [--steps 40] [--threads 1]
+    python benchmarks/train.py               # synthetic views (no dataset needed)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from unittest import mock
+
+import numpy as np
+import torch
+
+from gpnet.model.batch import as_view, open_source
+from gpnet.model.network import GPNet, GPNetConfig
+from gpnet.model.train import GeometryCache, TrainConfig, _step_loss, _view_step_inputs
+
+
+def _time(model, views, config, cache, yaw: bool) -> tuple[float, float]:
+    opt = torch.optim.Adam(model.parameters(), lr=1e-5)
+    wall = cpu = 0.0
+    for i, v in enumerate(views):
+        t0, c0 = time.perf_counter(), time.process_time()
+        angle = float(np.random.default_rng(i).uniform(0, 2 * np.pi)) if yaw else 0.0
+        x, st, plan = _view_step_inputs(model, v, config, np.random.default_rng(i), "cpu", i, cache, (i, -1), angle)
+        terms, _ = _step_loss(model, model, x, st, config, plan)
+        opt.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        opt.step()
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
+    return wall / len(views), cpu / len(views)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default="synthetic:10:4", help="a gpnet dataset (its train split) or another --data spec")
+    parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    source = open_source(args.data)
+    idx = np.linspace(0, len(source) - 1, min(args.steps, len(source))).astype(int)
+    views = [as_view(source[int(i)]) for i in idx]
+    torch.manual_seed(0)
+    model = GPNet(GPNetConfig.compact())
+    base = TrainConfig(decoded_grasps_per_view=256, angle_weight=1.0)
+    from gpnet.model import proposals
+
+    settings = [
+        ("before", base, None, False, True),
+        ("cached", base, GeometryCache(), False, False),
+        ("cached + weight_repeats", base.replace(weight_repeats=True), GeometryCache(), False, False),
+        ("cached + yaw", base.replace(yaw_augmentation=True), GeometryCache(), True, False),
+    ]
+    print(f"{len(views)} views of {args.data}, points per view: median "
+          f"{int(np.median([len(v.points) for v in views]))}; {args.threads} thread(s)")
+    print(f"{'setting':28s} {'s/step':>8s} {'CPU s/step':>11s} {'views/s/core':>13s} {'vs before':>10s}")
+    first = None
+    for name, config, cache, yaw, dense in settings:
+        patch = mock.patch.object(proposals, "point_candidates", proposals.point_candidates_dense) if dense \
+            else mock.patch.object(proposals, "point_candidates", proposals.point_candidates)
+        with patch, mock.patch("gpnet.model.network.point_candidates", proposals.point_candidates_dense if dense
+                               else proposals.point_candidates):
+            _time(model, views[:3] if cache is None else views, config, cache, yaw)  # warm-up (fills the cache)
+            wall, cpu = _time(model, views, config, cache, yaw)
+        first = first or cpu
+        print(f"{name:28s} {wall:8.3f} {cpu:11.3f} {1.0 / cpu:13.2f} {first / cpu:9.2f}x")
+
+
+if __name__ == "__main__":
+    main()
