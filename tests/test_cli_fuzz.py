@@ -703,7 +703,7 @@ def test_fuzzed_config_json_is_a_config_or_a_config_error(value):
 
 # ------------------------------------------------------------------ the top-level handler
 def test_an_unexpected_error_is_one_line_and_debug_shows_the_traceback(ws, tmp_path, monkeypatch):
-    import gpnet.cli.sample_cmd as sample_cmd
+    import gpnet.sampling.run as sample_cmd  # the library call behind `gpnet sample`
 
     def boom(*args, **kwargs):
         raise RuntimeError("deep\n  inside")
@@ -850,7 +850,7 @@ def test_train_refuses_its_own_run_without_resume_and_overwrite_starts_afresh(ws
 
 
 def test_demo_failing_leaves_nothing_and_puts_an_earlier_demo_back(ws, tmp_path, monkeypatch):
-    import gpnet.cli.demo_cmd as demo_cmd
+    import gpnet.demo_run as demo_cmd  # the library call behind `gpnet demo`
     from gpnet.errors import InputError
 
     def fail(*args, **kwargs):

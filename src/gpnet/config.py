@@ -21,7 +21,10 @@ C = TypeVar("C", bound="StageConfig")
 def _plain(value: Any) -> Any:
     """Convert tuples and nested dataclasses to JSON-compatible values."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        # A config may leave out fields that are at a default which changes nothing (so that
+        # adding such a field keeps older configs' JSON and hashes): ``_omitted_fields()``.
+        omitted = value._omitted_fields() if hasattr(value, "_omitted_fields") else ()
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.name not in omitted}
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     if isinstance(value, dict):

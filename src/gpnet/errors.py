@@ -32,3 +32,21 @@ class OutputError(GpnetError):
     """An output path cannot be written: it is of another kind (a file where a folder is
     wanted, or the reverse), a device or other special file, or a non-empty folder that is
     not this command's own output (see :mod:`gpnet.io.outputs`)."""
+
+
+class BatchError(GpnetError):
+    """Some items of a batch (objects of a dataset, meshes to prepare) failed; the others were
+    done and kept.  ``result`` is what the call would have returned, ``failures`` the
+    ``{item: reason}`` of the failed ones; the message names the first few."""
+
+    def __init__(self, what: str, failures: dict, total: int, result=None):
+        self.failures = dict(failures)
+        self.result = result
+        shown = "; ".join(f"{k}: {v}" for k, v in list(self.failures.items())[:3])
+        more = f" (and {len(self.failures) - 3} more)" if len(self.failures) > 3 else ""
+        super().__init__(f"{len(self.failures)} of {total} {what} failed: {shown}{more}")
+
+
+class SetupError(GpnetError):
+    """An optional component that was asked for is not installed or set up (e.g. the
+    Blender renderer's Python); the message says how to set it up."""

@@ -1,4 +1,8 @@
-"""``gpnet evaluate``, ``gpnet benchmark-planners`` and ``gpnet view``."""
+"""``gpnet evaluate``, ``gpnet benchmark-planners`` and ``gpnet view``.
+
+The library calls are :func:`gpnet.evaluate` (:func:`gpnet.evaluate.run.evaluate`) and
+:func:`gpnet.benchmark_planners` (:func:`gpnet.evaluate.run.benchmark_planners`).
+"""
 
 from __future__ import annotations
 
@@ -7,8 +11,11 @@ from typing import List, Optional
 
 import typer
 
+from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.evaluate.config import DEFAULT_TOP_K, BenchmarkConfig, RuleConfig, SimEvalConfig
+from gpnet.evaluate.run import BENCHMARK_SIM_GRASPS, benchmark_planners as run_planners
 from gpnet.evaluate.topk import TOP_K_RULES
-from gpnet.sim.engines import DEFAULT_ENGINE, ENGINES, PROTOCOLS
+from gpnet.sim.engines import ENGINES, PROTOCOLS
 
 _TOP_K_RULE_HELP = (f"How many predictions the top k % is: {', '.join(TOP_K_RULES)} (default: gpnet-rule for "
                     "rule-based, gpnet-sim for simulated metrics; see gpnet.evaluate.topk).")
@@ -20,21 +27,6 @@ def _progress(total: int, label: str):
 
     progress = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=True)
     return progress, total
-
-
-def _ground_truth(data: Optional[Path], split: Optional[str], ground_truth: Optional[Path], object_ids):
-    """The ground-truth source for the evaluated objects (None when there is none)."""
-    from gpnet.evaluate.inputs import DatasetGroundTruth, RestrictedGroundTruth
-    from gpnet.evaluate.rule import GraspFileGroundTruth
-
-    if ground_truth is not None:
-        source, name = GraspFileGroundTruth(ground_truth), str(ground_truth)
-    elif data is not None:
-        source, name = DatasetGroundTruth(data, split), str(data)
-    else:
-        return None
-    ids = object_ids if object_ids is not None else source.object_ids()
-    return RestrictedGroundTruth(source, ids, name)
 
 
 def _print_means(title: str, ks, rows: dict) -> None:
@@ -58,17 +50,18 @@ def evaluate(
     ground_truth: Optional[Path] = typer.Option(None, "--ground-truth", help="Ground-truth grasp file (.txt: all positive; .h5: 'success' quality)."),
     rule: bool = typer.Option(False, "--rule", help="Rule-based success/coverage@k% (default when --sim is not given)."),
     sim: bool = typer.Option(False, "--sim", help="Simulation-based success@k%."),
-    protocol: str = typer.Option("gpnet", "--protocol", help=f"Simulation protocol: {' or '.join(PROTOCOLS)} "
+    protocol: str = typer.Option(default(SimEvalConfig, "protocol"), "--protocol", help=f"Simulation protocol: {' or '.join(PROTOCOLS)} "
                                  "(gpnet takes --objects meshes as they are or --data scenes; seed takes --data)."),
-    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help=_ENGINE_HELP),
+    engine: str = typer.Option(default(SimEvalConfig, "engine"), "--engine", help=_ENGINE_HELP),
     check_contacts: bool = typer.Option(False, "--check-contacts", help="Seed protocol: also fail a grasp whose closed "
                                         "fingers miss its own predicted contacts/width (the annotation check)."),
-    centre_threshold: float = typer.Option(0.025, help="Rule match: max centre distance (m)."),
-    angle_threshold: float = typer.Option(30.0, help="Rule match: max orientation difference (degrees)."),
+    centre_threshold: float = typer.Option(default(RuleConfig, "centre_threshold"), help="Rule match: max centre distance (m)."),
+    angle_threshold: float = typer.Option(default(RuleConfig, "angle_threshold_deg"), help="Rule match: max orientation difference (degrees)."),
     no_symmetry: bool = typer.Option(False, "--no-symmetry", help="Rule match: do not treat the 180° twin as the same grasp."),
-    top_k: List[float] = typer.Option([10, 30, 50, 100], "--top-k", help="k levels in percent (repeatable)."),
+    top_k: List[float] = typer.Option(list(DEFAULT_TOP_K), "--top-k", help="k levels in percent (repeatable)."),
     top_k_rule: Optional[str] = typer.Option(None, "--top-k-rule", help=_TOP_K_RULE_HELP),
-    max_sim_grasps: int = typer.Option(0, help="Simulate at most this many top-ranked predictions per object (0 = all)."),
+    max_sim_grasps: int = typer.Option(default(SimEvalConfig, "max_grasps_per_object"),
+                                        help="Simulate at most this many top-ranked predictions per object (0 = all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here (report.md, CSV, PNG plots; "
                                        "an earlier report there is replaced atomically)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder that "
@@ -76,21 +69,13 @@ def evaluate(
 ) -> None:
     """Evaluate predicted grasps: rule-based and/or simulated success@k% (and coverage@k%)."""
     from gpnet.errors import InputError
-    from gpnet.evaluate.config import RuleConfig, SimEvalConfig
-    from gpnet.evaluate.inputs import load_predictions
-    from gpnet.evaluate.report import write_report
-    from gpnet.evaluate.rule import evaluate_rule
-    from gpnet.evaluate.simulation import ProtocolSimulator, evaluate_sim, list_mesh_ids, mesh_targets
+    from gpnet.evaluate.run import check_report_output, evaluate as evaluate_predictions
     from gpnet.sim import protocol_spec
 
     if (data is None) == (objects is None):
         raise InputError("give exactly one of --data DATASET or --objects DIR")
-    if split is not None:
-        from gpnet.data.splits import check_split_name
-
-        if data is None:
-            raise InputError("--split chooses objects of a --data DATASET; with --objects every object is evaluated")
-        check_split_name(split)
+    if split is not None and data is None:
+        raise InputError("--split chooses objects of a --data DATASET; with --objects every object is evaluated")
     if not rule and not sim:
         rule = True
     ks = tuple(sorted(top_k))
@@ -99,75 +84,31 @@ def evaluate(
                                **rules) if sim else None  # a bad --engine/--protocol/--top-k-rule fails first
     rule_config = RuleConfig(centre_threshold=centre_threshold, angle_threshold_deg=angle_threshold,
                              symmetric=not no_symmetry, top_k_percent=ks, **rules) if rule else None
-    preds = load_predictions(predictions)
+    if sim and objects is not None and not protocol_spec(protocol).accepts_mesh:
+        raise InputError(f"--sim --protocol {protocol} needs --data DATASET (prepared objects at their scene "
+                         "poses), not meshes used as they are")
+    if rule and objects is not None and ground_truth is None:
+        raise InputError("rule-based evaluation with --objects needs --ground-truth FILE")
     if out is not None:
-        _check_report_folder(out, overwrite)  # after the settings and predictions, before any work
-    object_ids = list_mesh_ids(objects) if objects is not None else None
-    inputs = {"predictions": str(predictions), "data" if data else "objects": str(data or objects)}
-    rule_result = sim_result = None
-    if rule:
-        if objects is not None and ground_truth is None:
-            raise InputError("rule-based evaluation with --objects needs --ground-truth FILE")
-        gt = _ground_truth(data, split, ground_truth, object_ids)
-        source = str(objects if objects is not None else data)
-        rule_result = evaluate_rule(preds, gt, rule_config, source=source)
-        if ground_truth is not None:
-            inputs["ground_truth"] = str(ground_truth)
-        _print_means(f"rule-based, {len(rule_result.objects)} objects", ks,
-                     {"success %": rule_result.mean_success().tolist(), "coverage %": rule_result.mean_coverage().tolist()})
-        if rule_result.missing_predictions:
-            typer.echo(f"{len(rule_result.missing_predictions)} object(s) without predictions (counted as 0): "
-                       + ", ".join(rule_result.missing_predictions[:20]))
-    if sim:
-        if objects is not None:
-            if not protocol_spec(protocol).accepts_mesh:
-                raise InputError(f"--sim --protocol {protocol} needs --data DATASET (prepared objects at their scene "
-                                 "poses), not meshes used as they are")
-            targets, ids = mesh_targets(objects), object_ids
-        else:
-            from gpnet.evaluate.inputs import DatasetGroundTruth
-
-            dataset = DatasetGroundTruth(data, split)
-            targets, ids = dataset.sim_target, dataset.object_ids()
-        simulator = ProtocolSimulator(targets, protocol, engine, check_contacts=check_contacts)
-        progress, total = _progress(len(ids), "simulating")
-        with progress:
-            task = progress.add_task("sim", total=total)
-            sim_result = evaluate_sim(preds, ids, simulator, sim_config, progress=lambda _id: progress.advance(task),
-                                      source=str(objects if objects is not None else data))
-        _print_means(f"simulated ({protocol} protocol, {engine}), {len(sim_result.objects)} objects", ks,
-                     {"sim success %": sim_result.mean_success().tolist()})
-    if out is not None:
-        extra = None if sim_result is None else (lambda folder: _write_simulated(folder / "simulated.h5", preds,
-                                                                                 sim_result))
-        report = write_report(out, title="gpnet evaluation", rule=rule_result, sim=sim_result, inputs=inputs,
-                              extra=extra)
-        typer.echo(f"report: {report}")
-
-
-def _check_report_folder(out: Path, overwrite: bool) -> None:
-    """A report folder (report.md) is replaced; any other non-empty folder only with --overwrite."""
-    from gpnet.io.outputs import check_output_folder, holds
-
-    check_output_folder(out, overwrite=overwrite, own=holds("report.md"), what="a gpnet report",
-                        hint="pass --overwrite to replace it")
-
-
-def _write_simulated(path: Path, predictions, sim_result) -> None:
-    """The simulated grasps with their ``outcome`` and ``score`` qualities (for ``gpnet view``)."""
-    from gpnet.evaluate.rule import rank_predictions
-    from gpnet.grasp import write_grasp_sets
-
-    sets, qualities = {}, {}
-    for item in sim_result.objects:
-        if item.n_predictions:
-            ranked = rank_predictions(predictions[item.object_id])[: item.n_predictions]
-            sets[item.object_id] = ranked
-            qualities[item.object_id] = {"outcome": item.statuses.astype("int64")}
-    if sets:
-        from gpnet.evaluate.inputs import outcome_names_attrs
-
-        write_grasp_sets(path, sets, qualities, attrs=outcome_names_attrs(sim_result.status_names))
+        check_report_output(out, overwrite, hint=OVERWRITE_HINT)
+    progress, _ = _progress(0, "simulating")
+    with progress:
+        task = progress.add_task("sim", total=None)
+        result = evaluate_predictions(predictions, data=data, objects=objects, split=split, ground_truth=ground_truth,
+                                      rule=rule_config or False, sim=sim_config or False, check_contacts=check_contacts,
+                                      out=out, overwrite=overwrite,
+                                      progress=lambda done, total: progress.update(task, completed=done, total=total))
+    if result.rule is not None:
+        _print_means(f"rule-based, {len(result.rule.objects)} objects", ks,
+                     {"success %": result.rule.mean_success().tolist(), "coverage %": result.rule.mean_coverage().tolist()})
+        if result.rule.missing_predictions:
+            typer.echo(f"{len(result.rule.missing_predictions)} object(s) without predictions (counted as 0): "
+                       + ", ".join(result.rule.missing_predictions[:20]))
+    if result.sim is not None:
+        _print_means(f"simulated ({protocol} protocol, {engine}), {len(result.sim.objects)} objects", ks,
+                     {"sim success %": result.sim.mean_success().tolist()})
+    if result.report is not None:
+        typer.echo(f"report: {result.report}")
 
 
 def _print_benchmark(result) -> None:
@@ -196,14 +137,14 @@ def benchmark_planners(
     objects: Path = typer.Option(..., "--objects", help="A folder of meshes <object_id>.obj, used as they are."),
     ground_truth: Optional[Path] = typer.Option(None, "--ground-truth", help="Ground-truth grasp file for success/coverage."),
     observations: Optional[Path] = typer.Option(None, "--observations", help="Precomputed clouds (.npz, <id>/view<k>/points); default: render."),
-    views: int = typer.Option(1, help="Rendered views per object (without --observations)."),
-    planners: List[str] = typer.Option(["gpnet", "antipodal", "random"], "--planner", help="Planners to run (repeatable)."),
-    n_grasps: int = typer.Option(10_000, help="Grasps asked of each planner per observation."),
+    views: int = typer.Option(default(run_planners, "views"), help="Rendered views per object (without --observations)."),
+    planners: List[str] = typer.Option(list(default(BenchmarkConfig, "planners")), "--planner", help="Planners to run (repeatable)."),
+    n_grasps: int = typer.Option(default(BenchmarkConfig, "n_grasps"), help="Grasps asked of each planner per observation."),
     checkpoint: Optional[Path] = typer.Option(None, help="GPNet checkpoint (default: the shipped one)."),
-    seed: int = typer.Option(0, help="Root seed of views and planners."),
+    seed: int = typer.Option(default(BenchmarkConfig, "seed"), help="Root seed of views and planners."),
     sim: bool = typer.Option(False, "--sim", help="Also simulate (gpnet protocol)."),
-    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help=_ENGINE_HELP),
-    max_sim_grasps: int = typer.Option(100, help="With --sim: top-ranked grasps simulated per observation."),
+    engine: str = typer.Option(default(SimEvalConfig, "engine"), "--engine", help=_ENGINE_HELP),
+    max_sim_grasps: int = typer.Option(BENCHMARK_SIM_GRASPS, help="With --sim: top-ranked grasps simulated per observation."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write a report folder here."),
     save_predictions: Optional[Path] = typer.Option(None, "--save-predictions",
                                                     help="Write each planner's grasps (first view per object) to <stem>_<planner>.h5 here."),
@@ -212,14 +153,7 @@ def benchmark_planners(
 ) -> None:
     """Time every planner on the same objects and views (seed table 1) and score their grasps."""
     from gpnet.errors import InputError
-    from gpnet.evaluate.benchmark import render_observations, run_benchmark
-    from gpnet.evaluate.config import BenchmarkConfig, SimEvalConfig
-    from gpnet.evaluate.inputs import load_observations
-    from gpnet.evaluate.planners import make_planner
-    from gpnet.evaluate.report import write_report
-    from gpnet.evaluate.simulation import ProtocolSimulator, list_mesh_ids, mesh_targets
-
-    from gpnet.io.outputs import check_output_file
+    from gpnet.evaluate.run import check_report_output, prediction_file
     from gpnet.render.views import check_view_count
 
     if views < 1:
@@ -229,50 +163,26 @@ def benchmark_planners(
     if observations is None:
         check_view_count(views, owner="--views")
     if out is not None:
-        _check_report_folder(out, overwrite)
-    for name in config.planners:
-        if save_predictions is not None:
-            check_output_file(_prediction_target(save_predictions, name))
-    ids = list_mesh_ids(objects)
-    if observations is not None:
-        obs = load_observations(observations)
-        unknown = sorted({o.object_id for o in obs} - set(ids))
-        if unknown:
-            raise InputError(f"{observations}: observations of objects not in {objects}: {', '.join(unknown[:5])}")
-    if "gpnet" in config.planners:
-        from gpnet.model.inference import load_model
-
-        load_model(checkpoint)  # fail now, not after the other planners ran (the model is cached)
-    if observations is None:
-        typer.echo(f"rendering {views} view(s) of {len(ids)} object(s)")
-        obs = render_observations(objects, ids, views, seed)
-    if not obs:
-        raise InputError("no observations to plan on")
-    gt = _ground_truth(None, None, ground_truth, sorted({o.object_id for o in obs})) if ground_truth else None
-    planner_objs = [make_planner(name, n_grasps, seed, checkpoint) for name in config.planners]
-    simulator = ProtocolSimulator(mesh_targets(objects), sim_config.protocol, sim_config.engine) if sim else None
-    progress, total = _progress(len(obs) * len(planner_objs), "planning")
+        check_report_output(out, overwrite, hint=OVERWRITE_HINT)
+    progress, _ = _progress(0, "planning")
     with progress:
-        task = progress.add_task("plan", total=total)
-        result = run_benchmark(obs, planner_objs, gt, config, simulator, sim_config,
-                               progress=lambda _p, _o: progress.advance(task))
+        task = progress.add_task("plan", total=None)
+
+        def advance(stage: str, done: int, total: int) -> None:
+            if stage == "rendering":
+                progress.console.print(f"rendering {views} view(s) of {total // views} object(s)")
+            else:
+                progress.update(task, completed=done, total=total)
+
+        result = run_planners(objects, config, ground_truth=ground_truth, observations=observations, views=views,
+                              checkpoint=checkpoint, sim=sim_config if sim else False, out=out,
+                              save_predictions=save_predictions, overwrite=overwrite, progress=advance)
     _print_benchmark(result)
     if save_predictions is not None:
-        from gpnet.grasp import write_grasp_sets
-
         for run in result.runs:
-            target = _prediction_target(save_predictions, run.name)
-            write_grasp_sets(target, run.first_view_predictions())
-            typer.echo(f"predictions: {target}")
+            typer.echo(f"predictions: {prediction_file(save_predictions, run.name)}")
     if out is not None:
-        inputs = {"objects": str(objects), "observations": str(observations) if observations else f"rendered, {views} view(s), seed {seed}"}
-        if ground_truth:
-            inputs["ground_truth"] = str(ground_truth)
-        typer.echo(f"report: {write_report(out, title='gpnet planner benchmark', benchmark=result, inputs=inputs)}")
-
-
-def _prediction_target(save_predictions: Path, planner: str) -> Path:
-    return save_predictions.with_name(f"{save_predictions.stem}_{planner}{save_predictions.suffix or '.h5'}")
+        typer.echo(f"report: {Path(out) / 'report.md'}")
 
 
 def view(

@@ -8,27 +8,12 @@ from typing import Optional
 
 import typer
 
+from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.data.generate import generate as generate_dataset
 from gpnet.errors import GpnetError
 from gpnet.sim.engines import ENGINES, PROTOCOLS
 
 dataset_app = typer.Typer(help="Inspect, export and import grasp datasets.", no_args_is_help=True)
-
-#: What a dataset folder holds (gpnet.data.schema): `gpnet generate` resumes such a folder.
-DATASET_ENTRIES = ("config.json", "manifest.json", "splits.json", "objects", "prepared", "sources")
-
-
-def _dataset_is_own(folder: Path) -> bool:
-    """A (possibly interrupted) gpnet dataset: only a dataset's entries, files and folders as they should be."""
-    from gpnet.io.outputs import made_of
-
-    folders = {"objects", "prepared", "sources"}
-    return made_of(*DATASET_ENTRIES)(folder) and all(
-        (folder / name).is_dir() if name in folders else (folder / name).is_file()
-        for name in DATASET_ENTRIES if (folder / name).exists())
-
-
-def _has_object_files(folder: Path) -> bool:
-    return any(not p.name.startswith(".") for p in (folder / "objects").glob("*.h5"))
 
 
 def generate(
@@ -43,10 +28,13 @@ def generate(
     protocol: Optional[str] = typer.Option(None, help=f"Physics protocol: {' or '.join(PROTOCOLS)}."),
     engine: Optional[str] = typer.Option(None, help=f"Physics engine: {', '.join(ENGINES)} (mujoco: seed protocol only)."),
     seed: Optional[int] = typer.Option(None, help="Master seed."),
-    jobs: int = typer.Option(1, help="Worker processes (or Ray CPUs)."),
-    backend: str = typer.Option("local", help="local (process pool) or ray."),
+    renderer: Optional[str] = typer.Option(None, help="Renderer of the views: pybullet (default) or blender "
+                                           "(Cycles on the CPU; needs the Blender Python, see the README)."),
+    jobs: int = typer.Option(default(generate_dataset, "jobs"), help="Worker processes (or Ray CPUs)."),
+    backend: str = typer.Option(default(generate_dataset, "backend"), help="local (process pool) or ray."),
     ray_address: Optional[str] = typer.Option(None, help="Address of a running Ray cluster (with --backend ray)."),
-    bundled_count: int = typer.Option(20, min=1, help="Number of bundled synthetic objects when --objects is not given."),
+    bundled_count: int = typer.Option(default(generate_dataset, "bundled_count"), min=1,
+                                       help="Number of bundled synthetic objects when --objects is not given."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Start --out afresh: replace the dataset (or any other "
                                    "non-empty folder) there instead of resuming it."),
 ) -> None:
@@ -55,9 +43,8 @@ def generate(
     A dataset folder made by an earlier run is resumed (objects already done are kept); a
     non-empty folder that is not a gpnet dataset is refused unless --overwrite.  A run that
     fails before any object is written leaves no folder behind."""
-    from gpnet.cli.objects_cmd import check_object_count
     from gpnet.data.config import ExecutionOptions, GenerateConfig, preset as make_preset
-    from gpnet.io.outputs import output_folder
+    from gpnet.data.generate import check_dataset_output
 
     try:
         config = GenerateConfig.from_json(config_file.read_text(encoding="utf-8")) if config_file else make_preset(preset)
@@ -68,48 +55,56 @@ def generate(
     sampling = {k: v for k, v in {"n_pairs": pairs, "pitches": pitches}.items() if v is not None}
     if sampling:
         changes["sampling"] = config.sampling.replace(**sampling)
+    if renderer is not None:
+        from gpnet.render.backends import renderer_spec
+
+        changes["render"] = config.render.replace(backend=renderer_spec(renderer).config_name)
     config = config.replace(**changes)
-    options = ExecutionOptions(jobs=jobs, backend=backend, ray_address=ray_address)
+    if config.render.backend != "tiny":
+        from gpnet.render.backends import check_renderer
+
+        check_renderer(config.render.backend)  # e.g. Blender not set up: one line now, not one per object
+    ExecutionOptions(jobs=jobs, backend=backend, ray_address=ray_address)  # a bad --jobs/--backend fails now
     if not objects:
+        from gpnet.objects.run import check_object_count
+
         check_object_count(bundled_count, "--bundled-count")
     else:
         from gpnet.data.factory import find_meshes
 
-        find_meshes(objects)  # a missing or empty input fails before --out is touched
-    with output_folder(out, overwrite=overwrite, own=_dataset_is_own, what="a gpnet dataset",
-                       hint="pass --overwrite to replace it", keep=_has_object_files):
-        _generate(out, objects, config, options, bundled_count)
+        find_meshes(objects)  # a missing or empty input fails before --out is looked at
+    check_dataset_output(out, overwrite, hint=OVERWRITE_HINT)
+    _generate(generate_dataset, out, objects or None, config, jobs=jobs, backend=backend, ray_address=ray_address,
+              bundled_count=bundled_count, overwrite=overwrite)
 
 
-def _generate(out: Path, objects, config, options, bundled_count: int) -> None:
+def _generate(call, out: Path, objects, config, **options) -> None:
+    """``call`` (:func:`gpnet.data.generate.generate`) with a progress bar; the summary; exit 1 on failed objects."""
+    import time
+
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from gpnet.data.factory import generate_dataset
-    from gpnet.data.splits import make_splits, write_splits
+    from gpnet.errors import BatchError
 
-    if not objects:
-        from gpnet.objects.bundled import bundled_objects
-
-        objects = [bundled_objects(Path(out) / "sources", count=bundled_count)]
     trials = {"n": 0}
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
                   TimeElapsedColumn(), TimeRemainingColumn()) as progress:
         task = progress.add_task("objects", total=None, rate="")
-        import time
-
         start = time.perf_counter()
 
         def on_done(done, finished, total):
-            if done.ok:
-                trials["n"] += done.stats["candidates"]
+            if done.ok:  # a retried task that found its object already written has no stats
+                trials["n"] += (done.stats or {}).get("candidates", 0)
             else:
                 progress.console.print(f"[red]failed[/red] {escape(str(done.object_id))}: {escape(str(done.error))}")
             elapsed = time.perf_counter() - start
             progress.update(task, completed=finished, total=total, rate=f"{trials['n'] / max(elapsed, 1e-9):.0f} kept candidates/s")
 
-        manifest = generate_dataset(objects, out, config, options, on_done)
-    write_splits(out, make_splits(list(manifest["objects"]), seed=config.seed))
+        try:
+            manifest = call(out, objects, config, on_done=on_done, **options)
+        except BatchError as exc:
+            manifest = exc.result
     totals = manifest["totals"]
     typer.echo(f"{out}: {totals['objects']} objects, {totals['scenes']} scenes, {totals['views']} views, "
                f"{totals['candidates']} candidates, success rate {100 * totals['success_rate']:.1f} % "

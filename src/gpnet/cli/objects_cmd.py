@@ -7,76 +7,56 @@ from typing import List, Optional
 
 import typer
 
-from gpnet.errors import ConfigError
+from gpnet.cli.common import OVERWRITE_HINT
+from gpnet.errors import BatchError
 
-#: Most objects `gpnet objects synth` makes per category, and its cost per object (2 cores).
+#: :data:`gpnet.objects.run.MAX_SYNTH_COUNT`, for the help text (importing gpnet.objects here
+#: would load trimesh on every command; tests/test_api.py checks that the two agree).
 MAX_SYNTH_COUNT = 10_000
-SYNTH_SECONDS_PER_OBJECT = 0.3
-SYNTH_BYTES_PER_OBJECT = 300_000
-_MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
 
 
-def check_object_count(count: int, what: str = "--count") -> None:
-    """Refuse more than :data:`MAX_SYNTH_COUNT` synthetic objects, with the cost estimate."""
-    if count > MAX_SYNTH_COUNT:
-        from gpnet.config import duration_text, size_text
+def _check_out(out: Path, overwrite: bool) -> None:
+    from gpnet.objects.run import check_objects_output
 
-        raise ConfigError(f"{what} {count:,} would take ~{duration_text(count * SYNTH_SECONDS_PER_OBJECT)} "
-                          f"(~{SYNTH_SECONDS_PER_OBJECT} s per object) and ~{size_text(count * SYNTH_BYTES_PER_OBJECT)} "
-                          f"of disk; the limit is {MAX_SYNTH_COUNT:,} objects per category")
+    check_objects_output(out, overwrite, hint=OVERWRITE_HINT)
 
 
-def objects_folder_is_own(folder: Path) -> bool:
-    """A folder of prepared objects (and/or meshes): what `gpnet objects ...` writes and resumes."""
-    from gpnet.io.outputs import visible_entries
-
-    return all((e.is_dir() and (e / "object.json").is_file()) or (e.is_file() and e.suffix.lower() in _MESH_SUFFIXES)
-               for e in visible_entries(folder))
-
-
-def _has_objects(folder: Path) -> bool:
-    from gpnet.io.outputs import visible_entries
-
-    return any(e.is_dir() or e.suffix.lower() in _MESH_SUFFIXES for e in visible_entries(folder))
-
-
-def objects_output(out: Path, overwrite: bool):
-    """The `gpnet objects ...` output folder: an objects folder is resumed (prepared objects
-    are skipped), any other non-empty folder refused unless --overwrite; a failed run that
-    prepared nothing leaves nothing (:func:`gpnet.io.outputs.output_folder`)."""
-    from gpnet.io.outputs import output_folder
-
-    return output_folder(out, overwrite=overwrite, own=objects_folder_is_own, what="a folder of prepared objects",
-                         hint="pass --overwrite to replace it", keep=_has_objects)
+def _report(batch) -> None:
+    """One line per failure (already printed while running), the summary; exit 1 on failure."""
+    counts = batch.counts
+    done = [i for i in batch.items if i.status == "prepared"]
+    seconds = sum(i.seconds for i in done)
+    decomposition = sum(i.decomposition_seconds for i in done)
+    mean = f", {seconds / len(done):.2f} s/object ({decomposition / len(done):.2f} s decomposition)" if done else ""
+    typer.echo(f"{counts['prepared']} prepared, {counts['skipped']} skipped (already prepared), {counts['failed']} failed "
+               f"-> {batch.out}{mean}")
+    if counts["failed"]:
+        raise typer.Exit(code=1)
 
 
-def _run_batch(sources: list, out: Path, config, jobs: int, cache_dir: Optional[Path], force: bool, object_ids=None) -> None:
-    """Prepare ``sources`` with a progress bar; one line per failure; summary; exit 1 on failure."""
+def _run_batch(call, total: int | None, **kwargs) -> None:
+    """Run a library batch ``call(**kwargs, on_item=...)`` with a progress bar and one line per failure."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from gpnet.objects.prepare import prepare_batch
-
     console = Console(stderr=True)
-    counts = {"prepared": 0, "skipped": 0, "failed": 0}
-    seconds = decomposition = 0.0
     columns = (TextColumn("[bold]objects"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=True) as progress:
-        task = progress.add_task("prepare", total=len(sources))
-        for item in prepare_batch(sources, out, config, jobs=jobs, cache_dir=cache_dir, force=force, object_ids=object_ids):
-            counts[item.status] += 1
-            seconds += item.seconds
-            decomposition += item.decomposition_seconds
+        task = progress.add_task("prepare", total=total)
+
+        def on_item(item):
             if item.status == "failed":
                 progress.console.print(f"failed: {item.message}", markup=False, highlight=False, soft_wrap=True)
             elif item.status == "prepared" and item.message:  # e.g. the size rule could not be met in full
-                progress.console.print(f"warning: {item.source}: {item.message}", markup=False, highlight=False, soft_wrap=True)
+                progress.console.print(f"warning: {item.source}: {item.message}", markup=False, highlight=False,
+                                       soft_wrap=True)
             progress.advance(task)
-    done = counts["prepared"]
-    mean = f", {seconds / done:.2f} s/object ({decomposition / done:.2f} s decomposition)" if done else ""
-    typer.echo(f"{counts['prepared']} prepared, {counts['skipped']} skipped (already prepared), {counts['failed']} failed -> {out}{mean}")
-    if counts["failed"]:
-        raise typer.Exit(code=1)
+
+        try:
+            batch = call(**kwargs, on_item=on_item)
+        except BatchError as exc:  # the failures were printed as they came
+            batch = exc.result
+    _report(batch)
 
 
 def _config(density: Optional[float], friction: Optional[float], decomposition: Optional[str], scale_policy: Optional[str]):
@@ -120,18 +100,14 @@ def register(app: typer.Typer) -> None:
         Objects already prepared with the same input hash and config are skipped; each
         failure prints one line and the batch goes on; exit code 1 if any failed.
         """
-        from gpnet.errors import MeshError
         from gpnet.objects.prepare import find_mesh_files
+        from gpnet.objects.run import prepare_objects
 
         config = _config(density, friction, decomposition, scale_policy)
-        missing = [str(p) for p in inputs if not p.exists()]
-        if missing:
-            raise MeshError(f"no such file or folder: {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}")
-        sources = find_mesh_files(inputs)
-        if not sources:
-            raise MeshError(f"no mesh files found in {', '.join(map(str, inputs))}")
-        with objects_output(out, overwrite):
-            _run_batch(sources, out, config, jobs, cache_dir, force)
+        _check_out(out, overwrite)
+        total = len(find_mesh_files([p for p in inputs if p.exists()]))  # for the progress bar
+        _run_batch(prepare_objects, total, inputs=inputs, out=out, config=config, jobs=jobs, cache_dir=cache_dir,
+                   force=force, overwrite=overwrite)
 
     @objects.command("synth")
     def synth_cmd(
@@ -148,28 +124,26 @@ def register(app: typer.Typer) -> None:
         """Generate seeded parametric objects: prepared folders (with their constructive
         convex decomposition) unless --meshes-only."""
         from rich.console import Console
-        from rich.progress import track
+        from rich.progress import Progress
 
-        from gpnet.objects.prepare import prepare
-        from gpnet.objects.synth import CATEGORIES, synthesize_objects, write_synthesized
+        from gpnet.objects.run import synth_objects
+        from gpnet.objects.synth import CATEGORIES
 
-        categories = list(CATEGORIES) if category == "all" else [category]
-        if any(c not in CATEGORIES for c in categories):
-            raise ConfigError(f"synth: unknown category {category!r}; expected one of {', '.join(CATEGORIES)} or all")
-        check_object_count(count)
         config = _config(density, friction, None, None)
-        with objects_output(out, overwrite):
-            if meshes_only:
-                paths = [p for c in categories for p in write_synthesized(c, count, seed, out)]
-                typer.echo(f"{len(paths)} meshes written -> {out}")
-                return
-            counts = {"prepared": 0, "skipped": 0}
-            console = Console(stderr=True)
-            for c in categories:  # one category's objects in memory at a time
-                objects = synthesize_objects(c, count, seed)
-                for obj in track(objects, description=f"synth {c}", console=console, transient=True):
-                    result = prepare(obj.mesh, out, config, obj.object_id, parts=obj.parts, force=force)
-                    counts["skipped" if result.skipped else "prepared"] += 1
+        if category in CATEGORIES or category == "all":
+            from gpnet.objects.run import check_object_count
+
+            check_object_count(count, "--count")
+            _check_out(out, overwrite)
+        total = count * (len(CATEGORIES) if category == "all" else 1)
+        with Progress(console=Console(stderr=True), transient=True) as progress:
+            task = progress.add_task(f"synth {category}", total=total)
+            batch = synth_objects(category, out, count, seed, config, meshes_only=meshes_only, force=force,
+                                  overwrite=overwrite, on_object=lambda _id, _status: progress.advance(task))
+        if meshes_only:
+            typer.echo(f"{len(batch.items)} meshes written -> {out}")
+        else:
+            counts = batch.counts
             typer.echo(f"{counts['prepared']} prepared, {counts['skipped']} skipped (already prepared) -> {out}")
 
     @objects.command("import-pybullet")
@@ -187,11 +161,13 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Prepare meshes shipped with pybullet (pybullet_data); nothing is downloaded."""
         from gpnet.objects.pybullet_data import pybullet_meshes
+        from gpnet.objects.run import import_pybullet_objects
 
-        items = pybullet_meshes(set_name, count)
+        total = len(pybullet_meshes(set_name, count))  # an unknown set fails here, before --out is looked at
         config = _config(density, friction, decomposition, None)
-        with objects_output(out, overwrite):
-            _run_batch([p for _, p in items], out, config, jobs, cache_dir, force, object_ids=[i for i, _ in items])
+        _check_out(out, overwrite)
+        _run_batch(import_pybullet_objects, total, out=out, set_name=set_name, count=count, config=config, jobs=jobs,
+                   cache_dir=cache_dir, force=force, overwrite=overwrite)
 
     @objects.command("info")
     def info_cmd(folder: Path = typer.Argument(..., help="A prepared object folder.")) -> None:

@@ -61,7 +61,7 @@ def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | 
     from gpnet.gripper import load_gripper
     from gpnet.objects import prepare_object
     from gpnet.quality import ferrari_canny
-    from gpnet.render import render_view, sample_cameras
+    from gpnet.render import render_views, sample_cameras
     from gpnet.render import scene_from_prepared
     from gpnet.sampling import sample_candidates
     from gpnet.sim import find_stable_poses
@@ -102,8 +102,8 @@ def generate_object(mesh_path: str | Path, object_id: str, prepared_root: str | 
         columns["success"].append(success[keep])
         with timer("views"):
             scene = scene_from_prepared(prepared, pose)
-            for camera in sample_cameras(config.views_per_scene, rng_views, config.views):
-                view = render_view(scene, camera, config.render)
+            cameras = sample_cameras(config.views_per_scene, rng_views, config.views)
+            for camera, view in zip(cameras, render_views(scene, cameras, config.render)):
                 view_columns["scene"].append(np.int32(s))
                 view_columns["intrinsics"].append(np.array([camera.intrinsics.fx, camera.intrinsics.fy,
                                                             camera.intrinsics.cx, camera.intrinsics.cy]))

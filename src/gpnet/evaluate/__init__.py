@@ -61,3 +61,9 @@ __all__ = [
     "success_at_k",
     "top_k_counts",
 ]
+
+# ``gpnet.evaluate(predictions, ...)`` is the library call of ``gpnet evaluate``
+# (:func:`gpnet.evaluate.run.evaluate`): this package is callable (gpnet._callable).
+from gpnet._callable import make_callable  # noqa: E402
+
+make_callable(__name__, "gpnet.evaluate.run:evaluate")

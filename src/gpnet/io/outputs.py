@@ -35,6 +35,9 @@ from gpnet.io.atomic import _kind, _make_parents, _refuse_other_kind, _remove_cr
 
 Predicate = Callable[[Path], bool]
 
+#: How a library call asks for a replacement (the CLI says ``--overwrite``).
+OVERWRITE_HINT = "pass overwrite=True to replace it"
+
 
 def _is_leftover(name: str) -> bool:
     return name.startswith(".") and ".tmp" in name

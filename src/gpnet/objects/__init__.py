@@ -11,6 +11,11 @@ objects and :mod:`~gpnet.objects.bundled` writes them as the default set;
 
 Object frame: the normalised mesh with its axis-aligned bounding-box centre at the
 origin, axes of the source (see :mod:`gpnet.objects.prepare`).
+
+``gpnet.objects.prepare(inputs, out, ...)`` is the library call of ``gpnet objects prepare``
+(:func:`gpnet.objects.run.prepare_objects`: meshes and folders in, a folder of prepared
+objects out); the module :mod:`gpnet.objects.prepare` is itself that callable, and still the
+module (``prepare.prepare`` prepares one mesh, ``prepare.prepare_batch`` yields per source).
 """
 
 from gpnet.objects.loading import load_mesh
@@ -40,3 +45,7 @@ __all__ = [
     "synthesize",
     "synthesize_objects",
 ]
+
+from gpnet._callable import make_callable  # noqa: E402
+
+make_callable("gpnet.objects.prepare", "gpnet.objects.run:prepare_objects")

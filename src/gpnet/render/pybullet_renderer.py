@@ -303,3 +303,9 @@ def render_view(scene: RenderScene, camera: Camera, config: RenderConfig | None 
             raise InputError("render_view: depth noise is enabled but no rng was given")
         depth = apply_depth_noise(depth, config.noise, rng)
     return View(depth=depth, rgb=rgb, mask=mask, camera=camera)
+
+
+def render_images(scene: RenderScene, cameras, config: RenderConfig) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The renderer-registry entry (:mod:`gpnet.render.backends`): ``(depth, rgb, mask)`` per camera."""
+    world = renderer_world()
+    return [world.render(scene, camera, config) for camera in cameras]

@@ -13,7 +13,8 @@ import numpy as np
 
 from gpnet.errors import InputError
 from gpnet.render.config import RenderConfig
-from gpnet.render.pybullet_renderer import View, render_view
+from gpnet.render.backends import render_view, render_views
+from gpnet.render.pybullet_renderer import View
 from gpnet.render.scene import scene_from_prepared
 from gpnet.render.views import ViewConfig, sample_cameras
 
@@ -95,10 +96,11 @@ def render_object(prepared: Any, n_views: int, seed: int = 0, view_config: ViewC
     scene = scene_from_prepared(prepared, pose)
     cameras = sample_cameras(n_views, camera_rng, view_config)
     views = []
-    for i, camera in enumerate(cameras):
-        views.append(render_view(scene, camera, render_config, noise_rng))
+    batch = 1 if render_config.backend == "tiny" else 8  # a Blender worker call renders a batch
+    for start in range(0, len(cameras), batch):
+        views.extend(render_views(scene, cameras[start:start + batch], render_config, noise_rng))
         if progress is not None:
-            progress(i + 1)
+            progress(len(views))
     return RenderedObject(pose=pose, pose_source=source, views=tuple(views))
 
 
@@ -160,3 +162,86 @@ def render_view_cloud(prepared: Any, view_index: int, seed: int = 0, view_config
     view = render_view(scene_from_prepared(prepared, pose), camera, render_config or RenderConfig(),
                        np.random.default_rng([seed, int(view_index)]))
     return ObservedView(pose=pose, index=int(view_index), view=view, points=observed_cloud(view, cloud_config))
+
+
+#: Scene poses of :func:`render_folder`: ``sim`` (the first stable pose, :func:`scene_pose`) or
+#: ``bbox-face`` (:func:`resting_on_bbox_face`).
+RENDER_POSES = ("sim", "bbox-face")
+
+
+def check_render_output(out, overwrite: bool = False, hint: str | None = None) -> None:
+    """A ``gpnet render`` folder (holding ``render.json``) is replaced; any other non-empty
+    folder only with ``overwrite`` (checked up front, nothing written)."""
+    from gpnet.io.outputs import OVERWRITE_HINT, check_output_folder, holds
+
+    check_output_folder(out, overwrite=overwrite, own=holds("render.json"), what="a `gpnet render` folder",
+                        hint=hint or OVERWRITE_HINT)
+
+
+def render_folder(object_dir, out, views: int = 8, *, view_config: ViewConfig | None = None,
+                  render_config: RenderConfig | None = None, seed: int = 0, depth_format: str = "npy",
+                  previews: bool = True, pose: str = "sim", overwrite: bool = False,
+                  progress: Callable[[int], None] | None = None) -> RenderedObject:
+    """Render ``views`` random views of a prepared object resting on the table into ``out``.
+
+    Args:
+        object_dir: a prepared object folder (``gpnet.objects.prepare``).
+        out: the output folder (a ``gpnet render`` folder there is replaced atomically;
+            another non-empty folder only with ``overwrite``).
+        views: number of random views (cameras seeded by ``seed``, :func:`gpnet.render.sample_cameras`).
+        view_config: :class:`gpnet.render.ViewConfig` (image size, field of view, view
+            distribution; default its defaults).
+        render_config: :class:`gpnet.render.RenderConfig` (renderer backend, depth noise, ...).
+        seed: seeds the scene pose, the cameras and the noise.
+        depth_format: ``npy`` (float32 m) or ``png`` (uint16 mm).
+        previews: also write depth/mask preview PNGs.
+        pose: :data:`RENDER_POSES`.
+        progress: called with the number of views rendered so far.
+    Returns:
+        The :class:`RenderedObject` (``pose`` ``(4, 4)`` world ← object, ``pose_source``
+        ``sim``/``bbox_face``, and the views: depth ``(H, W)`` m, RGB, mask, camera).
+    Writes:
+        ``out/render.json`` (configs, seed, scene pose and its source) and ``out/views/NNN/``
+        with ``camera.json``, ``depth.npy`` or ``depth.png``, ``mask.npy``, ``rgb.png`` and previews.
+    """
+    from pathlib import Path
+
+    from gpnet.io import atomic_directory, write_json
+    from gpnet.render.backends import check_renderer
+    from gpnet.render.files import DEPTH_FORMATS, write_view
+    from gpnet.render.views import check_view_count
+
+    object_dir = Path(object_dir)
+    if depth_format not in DEPTH_FORMATS:
+        raise InputError(f"render: depth_format must be 'npy' or 'png', got {depth_format!r}")
+    if pose not in RENDER_POSES:
+        raise InputError(f"render: pose must be 'sim' or 'bbox-face', got {pose!r}")
+    if not object_dir.is_dir():
+        raise InputError(f"{object_dir} is not a folder")
+    view_config = view_config if view_config is not None else ViewConfig()
+    render_config = render_config if render_config is not None else RenderConfig()
+    check_renderer(render_config.backend)
+    check_view_count(views, view_config, "views")
+    check_render_output(out, overwrite)
+    from gpnet.objects import load_prepared
+
+    prepared = load_prepared(object_dir)
+    given = resting_on_bbox_face(prepared.mesh.vertices) if pose == "bbox-face" else None
+    result = render_object(prepared, views, seed, view_config, render_config, pose=given, progress=progress)
+    if pose == "bbox-face":
+        result = dataclasses.replace(result, pose_source="bbox_face")
+    with atomic_directory(out) as tmp:
+        for i, view in enumerate(result.views):
+            write_view(tmp / "views" / f"{i:03d}", view, depth_format, previews)
+        write_json(tmp / "render.json", {
+            "object_dir": str(object_dir.resolve()),
+            "object_id": str(getattr(prepared, "object_id", object_dir.name)),
+            "seed": seed,
+            "views": views,
+            "depth_format": depth_format,
+            "scene_pose_world_from_object": result.pose.tolist(),
+            "scene_pose_source": result.pose_source,
+            "view_config": view_config.to_dict(),
+            "render_config": render_config.to_dict(),
+        })
+    return result
