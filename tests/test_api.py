@@ -145,7 +145,11 @@ def test_cli_defaults_are_the_library_defaults():
           "proposals": "proposals_per_view", "grasps": "grasps_per_view", "val_fraction": "val_fraction",
           "checkpoint_every": "checkpoint_every", "offset_weight": "offset_weight", "angle_weight": "angle_weight",
           "decoded_grasps": "decoded_grasps_per_view", "device": "device", "threads": "threads",
-          "resume": "resume", "overwrite": "overwrite"})
+          "resume": "resume", "overwrite": "overwrite", "yaw_augmentation": "yaw_augmentation",
+          "fresh_subsample": "fresh_subsample", "weight_repeats": "weight_repeats", "offset_loss": "offset_loss",
+          "lr_schedule": "lr_schedule", "lr_min_fraction": "lr_min_fraction",
+          "inference_val_views": "inference_val_views"})
+    assert _command("train")["no_cache"] is (not TrainConfig().cache_geometry)
     same(_command("predict"), {**_fields(PredictConfig), **_defaults(model_run.predict),
                                "width": model_run.VIEW_WIDTH, "height": model_run.VIEW_HEIGHT},
          {"nms": "nms", "collision": "collision_check", "approach": "approach_distance",

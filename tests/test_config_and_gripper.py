@@ -50,6 +50,26 @@ def test_gripper_folder_with_bad_values_is_rejected(tmp_path):
         load_gripper(tmp_path)
     with pytest.raises(ConfigError, match="unknown gripper"):
         load_gripper("no_such_gripper")
+    del spec["max_opening"]                      # the folder is the one source: no field has a default
+    (tmp_path / "gripper.json").write_text(json.dumps(spec))
+    with pytest.raises(ConfigError, match="max_opening"):
+        load_gripper(tmp_path)
+
+
+def test_constant_defaults_come_from_the_default_grippers_data():
+    from gpnet.gripper import DEFAULT_MAX_OPENING, as_gripper, default_gripper
+    from gpnet.model.network import GPNetConfig
+    from gpnet.model.synthetic import FINGER_HALF_HEIGHT, MAX_OPENING
+    from gpnet.sim.gpnet_protocol import GPNET_GRIPPER_OPENING, GpnetProtocolConfig
+
+    g = default_gripper()
+    assert DEFAULT_MAX_OPENING == g.max_opening == GPNetConfig().max_width == MAX_OPENING
+    assert FINGER_HALF_HEIGHT == g.pad_half_height
+    # the GPNet protocol's gripper is its own URDF's (the same 85 mm box gripper)
+    assert GpnetProtocolConfig().max_opening == GPNET_GRIPPER_OPENING == g.max_opening
+    assert as_gripper(None) is g and as_gripper(g) is g and as_gripper("robotiq_2f85_box").name == "robotiq_2f85_box"
+    with pytest.raises(ConfigError, match="GripperSpec"):
+        as_gripper(3)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -15,8 +15,8 @@ from gpnet.evaluate.planners import (
     Observation,
     RandomPlanner,
     antipodal_pair_mask,
-    estimate_normals,
     make_planner,
+    observed_normals,
 )
 from gpnet.evaluate.planners import gripper_boxes, gripper_hits_points, gripper_lowest_z
 from gpnet.sim import protocol_spec
@@ -44,17 +44,17 @@ def box_points(rng, n=4000, half=(0.02, 0.03, 0.025), centre=(0.0, 0.0, 0.025)):
     return pts + np.asarray(centre), normals
 
 
-def test_estimate_normals_on_a_sphere(rng):
+def test_observed_normals_on_a_sphere(rng):
     pts, true = sphere_points(rng)
-    normals = estimate_normals(pts, 16)                      # no viewpoint: away from the centroid
+    normals = observed_normals(pts, 16)                      # no viewpoint: away from the centroid
     assert np.mean(np.einsum("ij,ij->i", normals, true) > 0.95) > 0.97
     camera = np.array([0.5, 0.0, 0.1])
     visible = pts[:, 0] > 0.01
-    towards = estimate_normals(pts[visible], 16, camera)
+    towards = observed_normals(pts[visible], 16, camera)
     assert np.all(np.einsum("ij,ij->i", towards, camera - pts[visible]) > 0)
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
     with pytest.raises(InputError):
-        estimate_normals(pts[:2])
+        observed_normals(pts[:2])
 
 
 def test_antipodal_pair_mask():
@@ -108,7 +108,8 @@ def test_antipodal_planner_on_a_box_cloud(rng):
     assert len(unchecked) == 300
     assert gripper_hits_points(unchecked, spec, pts).any() or (gripper_lowest_z(unchecked, spec) < 0).any()
     assert np.all(np.diff(grasps.scores) <= 0)
-    assert np.all((grasps.widths >= cfg.min_width) & (grasps.widths <= cfg.max_width))
+    assert cfg.max_width is None                            # the gripper's opening bounds the widths
+    assert np.all((grasps.widths >= cfg.min_width) & (grasps.widths <= spec.max_opening))
     # contacts are observed points; every grasp approaches from above and is in its pair's group
     assert np.all(grasps.rotations[:, 2, 2] >= -1e-9)
     assert np.all(grasps.centres[:, 2] >= cfg.min_centre_height - 1e-12)
@@ -118,8 +119,9 @@ def test_antipodal_planner_on_a_box_cloud(rng):
     index = {tuple(p): i for i, p in enumerate(pts)}
     i1 = np.array([index[tuple(c)] for c in grasps.contacts[:, 0]])
     i2 = np.array([index[tuple(c)] for c in grasps.contacts[:, 1]])
-    normals = estimate_normals(pts, cfg.normal_neighbours)
-    assert antipodal_pair_mask(pts[i1], pts[i2], normals[i1], normals[i2], cfg.friction, cfg.min_width, cfg.max_width).all()
+    normals = observed_normals(pts, cfg.normal_neighbours)
+    assert antipodal_pair_mask(pts[i1], pts[i2], normals[i1], normals[i2], cfg.friction, cfg.min_width,
+                               spec.max_opening).all()
     # a box's antipodal pairs lie on opposite faces: most closing axes are near a box axis
     # (PCA normals are blurred at the box's edges, hence "most" and the 10° slack)
     x_axes = np.abs(grasps.rotations[:, :, 0])

@@ -30,6 +30,7 @@ from gpnet.render import (
     render_views,
     renderer_spec,
 )
+from gpnet.parallel import PerProcess
 from gpnet.render import blender_renderer
 
 BOX = (0.10, 0.06, 0.04)
@@ -110,8 +111,13 @@ def test_blender_settings_stay_out_of_pybullet_configs():
     assert GenerateConfig.from_json(config.to_json()) == config and config.sha256() != GenerateConfig().sha256()
 
 
+def fresh_workers():
+    """No Blender worker started yet in this process (whatever an earlier test started)."""
+    return PerProcess(blender_renderer.BlenderWorker, healthy=blender_renderer.BlenderWorker.alive)
+
+
 def test_missing_blender_python_is_one_clear_error(monkeypatch, meshes, tmp_path):
-    monkeypatch.setattr(blender_renderer, "_WORKERS", {})
+    monkeypatch.setattr(blender_renderer, "_WORKERS", fresh_workers())
     monkeypatch.setenv(blender_renderer.ENV_PYTHON, str(tmp_path / "no-python"))
     scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", _pose(0.0, (0, 0, BOX[2] / 2))),))
     with pytest.raises(SetupError, match="GPNET_BLENDER_PYTHON=.*is not a file.*pip install \"bpy==5.0.1\""):
@@ -128,7 +134,7 @@ def test_python_without_bpy_is_one_clear_error(monkeypatch, meshes):
         pytest.skip("this Python has bpy")
     except ImportError:
         pass
-    monkeypatch.setattr(blender_renderer, "_WORKERS", {})
+    monkeypatch.setattr(blender_renderer, "_WORKERS", fresh_workers())
     monkeypatch.setenv(blender_renderer.ENV_PYTHON, sys.executable)
     with pytest.raises(SetupError, match="cannot run Blender .*bpy.*set it up with"):
         render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", np.eye(4)),)), _camera(), FAST)

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gpnet.errors import InputError
+from gpnet.grasp import invert_transform
 from gpnet.render import Camera, Intrinsics, blender_to_opencv, look_at, opencv_to_blender, opencv_to_opengl, opengl_to_opencv
-from gpnet.render.camera import invert_transform
 
 
 def random_camera(rng: np.random.Generator, width=320, height=240) -> Camera:

@@ -234,7 +234,8 @@ class NaiveSeedTrialRunner(SeedTrialRunner):
     def _trial_steps(self, pose, candidate, width, record):
         from gpnet.sim.gripper_body import mean_contact_points
         from gpnet.sim.seed_protocol import _Unstable
-        from gpnet.sim.world import invert_pose, pose_tuples
+        from gpnet.grasp import invert_transform
+        from gpnet.sim.world import pose_tuples
 
         cfg, world, gripper, obj = self.config, self.world, self.gripper, self.object
 
@@ -281,7 +282,7 @@ class NaiveSeedTrialRunner(SeedTrialRunner):
         if not touched:
             return Outcome.UNTOUCHED
         record["contacts"][...] = mean_contact_points(found)
-        to_gripper = invert_pose(gripper.pose()) @ world.pose(obj) @ self.object_start_inverse
+        to_gripper = invert_transform(gripper.pose()) @ world.pose(obj) @ self.object_start_inverse
         if contact_mismatch(candidate @ to_gripper[:3, :3].T + to_gripper[:3, 3], record["opening"], width,
                             self.spec.pad_size, cfg.contact_tolerance, cfg.width_tolerance):
             return Outcome.CONTACT_MISMATCH

@@ -14,10 +14,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gpnet.errors import ConfigError, InputError, MeshError
-from gpnet.grasp import quaternion_to_matrix
+from gpnet.grasp import invert_transform, quaternion_to_matrix
 from gpnet.gripper import available_grippers, load_gripper
 from gpnet.sim import GripperBody, World
-from gpnet.sim.world import invert_pose, pose_matrix, pose_tuple, pose_tuples
+from gpnet.sim.world import pose_matrix, pose_tuple, pose_tuples
 from sim_objects import make_box_object, standing_pose
 
 
@@ -33,7 +33,7 @@ def random_pose(rng) -> np.ndarray:
 def test_pose_conversions_round_trip(seed):
     pose = random_pose(np.random.default_rng(seed))
     np.testing.assert_allclose(pose_matrix(*pose_tuple(pose)), pose, atol=1e-12)
-    np.testing.assert_allclose(invert_pose(pose) @ pose, np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(invert_transform(pose) @ pose, np.eye(4), atol=1e-12)
     positions, quaternions = pose_tuples(pose[None])
     np.testing.assert_allclose(pose_matrix(positions[0], quaternions[0]), pose, atol=1e-12)
 

@@ -12,15 +12,21 @@ origin at the SIMULATOR centre, i.e. the finger pads' mid-height):
 * ``urdf``: file name of the body, relative to the description's folder; the URDF's base
   frame is the gripper frame above.
 
-Adding a gripper means adding a folder with these two files, not code.
+Adding a gripper means adding a folder with these two files, not code.  Every stage takes
+its gripper's geometry from here (:func:`as_gripper`); a default that must be a constant
+(a config dataclass field) is :data:`DEFAULT_MAX_OPENING`, read from the default gripper's
+``gripper.json`` once.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
+import os
 from pathlib import Path
+from typing import Any
 
 from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import ConfigError
@@ -33,16 +39,17 @@ DEFAULT_GRIPPER = "gpnet_box"
 class GripperSpec(StageConfig):
     """A parallel-jaw gripper description (see the module docstring for units and frame)."""
 
+    # every field comes from the gripper's gripper.json (no defaults: the folder is the one source)
     name: str
     urdf: str
-    max_opening: float = 0.085
-    pad_size: tuple[float, float, float] = (0.030, 0.022, 0.048)
-    palm_size: tuple[float, float, float] = (0.075, 0.075, 0.090)
-    palm_centre_z: float = 0.0691
-    centre_offset: float = 0.015
-    closing_force: float = 100.0
-    closing_speed: float = 0.1
-    finger_joints: tuple[str, ...] = ("left_finger_joint", "right_finger_joint")
+    max_opening: float
+    pad_size: tuple[float, float, float]
+    palm_size: tuple[float, float, float]
+    palm_centre_z: float
+    centre_offset: float
+    closing_force: float
+    closing_speed: float
+    finger_joints: tuple[str, ...]
     root: str = ""
 
     def validate(self) -> None:
@@ -91,3 +98,26 @@ def load_gripper(name_or_path: str | Path = DEFAULT_GRIPPER) -> GripperSpec:
     if not spec.urdf_path.is_file():
         raise ConfigError(f"gripper {spec.name!r}: URDF {spec.urdf_path} not found")
     return spec
+
+
+@functools.lru_cache(maxsize=None)
+def default_gripper() -> GripperSpec:
+    """The bundled :data:`DEFAULT_GRIPPER` (read once)."""
+    return load_gripper(DEFAULT_GRIPPER)
+
+
+def as_gripper(gripper: Any = None) -> GripperSpec:
+    """A :class:`GripperSpec` from a spec, a bundled name or a folder (or its ``gripper.json``),
+    or None (the default gripper)."""
+    if gripper is None:
+        return default_gripper()
+    if isinstance(gripper, GripperSpec):
+        return gripper
+    if isinstance(gripper, (str, os.PathLike)):
+        return load_gripper(gripper)
+    raise ConfigError(f"gripper must be a GripperSpec, a bundled name or a folder, got {type(gripper).__name__}")
+
+
+#: The default gripper's largest opening (m), from its ``gripper.json``: the default of the
+#: config fields that must be constants (e.g. :class:`gpnet.model.network.GPNetConfig`'s width scale).
+DEFAULT_MAX_OPENING: float = default_gripper().max_opening

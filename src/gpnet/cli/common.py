@@ -1,4 +1,5 @@
-"""What every command module shares: the ``--overwrite`` hint and defaults read from the library.
+"""What every command module shares: the ``--overwrite`` hint, the usage error and defaults
+read from the library.
 
 A command parses its flags, builds the library's configs, calls the library function and
 prints; its defaults are the library's (read here from a function's signature or a
@@ -10,8 +11,16 @@ from __future__ import annotations
 import dataclasses
 import inspect
 
+from gpnet.errors import GpnetError
+
 #: How a command asks for a replacement of a foreign non-empty output folder.
 OVERWRITE_HINT = "pass --overwrite to replace it"
+
+
+class UsageError(GpnetError):
+    """A command line whose flags do not go together, or a flag value only the command
+    checks (the message names the flags); library calls raise :class:`~gpnet.errors.ConfigError`
+    or :class:`~gpnet.errors.InputError` instead, naming their arguments."""
 
 
 def default(owner, name: str):

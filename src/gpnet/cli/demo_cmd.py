@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.cli.common import OVERWRITE_HINT, UsageError, default
 from gpnet.demo_run import TOP_K, VIEW_HEIGHT, VIEW_WIDTH, demo as run_demo
 from gpnet.sim.engines import ENGINES
 
@@ -98,13 +98,12 @@ def demo(
     OUT is replaced: an earlier demo folder there is moved aside and deleted once the new one
     is complete (put back if the run fails); a run that fails leaves nothing new behind."""
     from gpnet.demo_run import check_demo_output, demo as run_demo
-    from gpnet.errors import InputError
     from gpnet.model.inference import PredictConfig
     from gpnet.render import ViewConfig
     from gpnet.render.views import MAX_VIEWS
 
     if not 0 <= view < MAX_VIEWS:
-        raise InputError(f"--view must be in 0..{MAX_VIEWS - 1}, got {view}")
+        raise UsageError(f"--view must be in 0..{MAX_VIEWS - 1}, got {view}")
     view_config = ViewConfig(width=width, height=height)  # bad settings fail before --out is touched
     predict_config = PredictConfig(max_grasps=max_grasps, score_threshold=score_threshold)
     check_demo_output(out, overwrite, hint=OVERWRITE_HINT)

@@ -11,7 +11,7 @@ from typing import List, Optional
 
 import typer
 
-from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.cli.common import OVERWRITE_HINT, UsageError, default
 from gpnet.evaluate.config import DEFAULT_TOP_K, BenchmarkConfig, RuleConfig, SimEvalConfig
 from gpnet.evaluate.run import BENCHMARK_SIM_GRASPS, benchmark_planners as run_planners
 from gpnet.evaluate.topk import TOP_K_RULES
@@ -68,14 +68,13 @@ def evaluate(
                                    "is not a report."),
 ) -> None:
     """Evaluate predicted grasps: rule-based and/or simulated success@k% (and coverage@k%)."""
-    from gpnet.errors import InputError
     from gpnet.evaluate.run import check_report_output, evaluate as evaluate_predictions
     from gpnet.sim import protocol_spec
 
     if (data is None) == (objects is None):
-        raise InputError("give exactly one of --data DATASET or --objects DIR")
+        raise UsageError("give exactly one of --data DATASET or --objects DIR")
     if split is not None and data is None:
-        raise InputError("--split chooses objects of a --data DATASET; with --objects every object is evaluated")
+        raise UsageError("--split chooses objects of a --data DATASET; with --objects every object is evaluated")
     if not rule and not sim:
         rule = True
     ks = tuple(sorted(top_k))
@@ -85,10 +84,10 @@ def evaluate(
     rule_config = RuleConfig(centre_threshold=centre_threshold, angle_threshold_deg=angle_threshold,
                              symmetric=not no_symmetry, top_k_percent=ks, **rules) if rule else None
     if sim and objects is not None and not protocol_spec(protocol).accepts_mesh:
-        raise InputError(f"--sim --protocol {protocol} needs --data DATASET (prepared objects at their scene "
+        raise UsageError(f"--sim --protocol {protocol} needs --data DATASET (prepared objects at their scene "
                          "poses), not meshes used as they are")
     if rule and objects is not None and ground_truth is None:
-        raise InputError("rule-based evaluation with --objects needs --ground-truth FILE")
+        raise UsageError("rule-based evaluation with --objects needs --ground-truth FILE")
     if out is not None:
         check_report_output(out, overwrite, hint=OVERWRITE_HINT)
     progress, _ = _progress(0, "simulating")
@@ -133,14 +132,38 @@ def _print_benchmark(result) -> None:
                      {f"{p}: {label}": values for (p, label), values in metrics.items()})
 
 
+def _print_table1(result) -> None:
+    """The seed's table 1 next to ours (times; success and coverage are in the tables above)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    _, rows = result.table1_rows()
+    threads = f"{result.cpu_threads} thr" if result.cpu_threads else "CPU"
+    table = Table(title="table 1: s to produce and score 10k grasps per object, seed vs ours")
+    for name in ("planner", "seed", "seed s/10k", f"CPU ({threads}) s/10k", "GPU s/10k", "grasps/obs"):
+        table.add_column(name, justify="left" if name in ("planner", "seed") else "right")
+    for planner, method, seed_time, cpu, gpu, grasps, *_ in rows:
+        table.add_row(planner, method, seed_time, *("n/a" if v is None or v != v else f"{v:.2f}" for v in (cpu, gpu)),
+                      f"{grasps:.0f}")
+    Console().print(table)
+
+
 def benchmark_planners(
     objects: Path = typer.Option(..., "--objects", help="A folder of meshes <object_id>.obj, used as they are."),
     ground_truth: Optional[Path] = typer.Option(None, "--ground-truth", help="Ground-truth grasp file for success/coverage."),
     observations: Optional[Path] = typer.Option(None, "--observations", help="Precomputed clouds (.npz, <id>/view<k>/points); default: render."),
     views: int = typer.Option(default(run_planners, "views"), help="Rendered views per object (without --observations)."),
-    planners: List[str] = typer.Option(list(default(BenchmarkConfig, "planners")), "--planner", help="Planners to run (repeatable)."),
+    planners: List[str] = typer.Option(list(default(BenchmarkConfig, "planners")), "--planner",
+                                       help="Planners to run (repeatable): gpnet, graspnet6dof, antipodal, random."),
     n_grasps: int = typer.Option(default(BenchmarkConfig, "n_grasps"), help="Grasps asked of each planner per observation."),
     checkpoint: Optional[Path] = typer.Option(None, help="GPNet checkpoint (default: the shipped one)."),
+    graspnet6dof_checkpoint: Optional[Path] = typer.Option(None, "--graspnet6dof-checkpoint",
+                                                           help="Checkpoint of the graspnet6dof planner (`gpnet train "
+                                                           "--model graspnet6dof`; none is shipped yet)."),
+    table1: bool = typer.Option(False, "--table1", help="The seed's table 1 in one run: antipodal (GPD-like), "
+                                "graspnet6dof and gpnet (--planner is ignored) timed producing and scoring --n-grasps "
+                                "grasps per observation on one CPU thread after a warm-up call (and on the GPU when "
+                                "there is one), printed next to the seed's figures and written to the report."),
     seed: int = typer.Option(default(BenchmarkConfig, "seed"), help="Root seed of views and planners."),
     sim: bool = typer.Option(False, "--sim", help="Also simulate (gpnet protocol)."),
     engine: str = typer.Option(default(SimEvalConfig, "engine"), "--engine", help=_ENGINE_HELP),
@@ -152,12 +175,11 @@ def benchmark_planners(
                                    "is not a report."),
 ) -> None:
     """Time every planner on the same objects and views (seed table 1) and score their grasps."""
-    from gpnet.errors import InputError
     from gpnet.evaluate.run import check_report_output, prediction_file
     from gpnet.render.views import check_view_count
 
     if views < 1:
-        raise InputError(f"--views must be >= 1, got {views}")
+        raise UsageError(f"--views must be >= 1, got {views}")
     config = BenchmarkConfig(planners=tuple(planners), n_grasps=n_grasps, seed=seed)
     sim_config = SimEvalConfig(engine=engine, max_grasps_per_object=max_sim_grasps)  # bad --engine fails now
     if observations is None:
@@ -176,8 +198,11 @@ def benchmark_planners(
 
         result = run_planners(objects, config, ground_truth=ground_truth, observations=observations, views=views,
                               checkpoint=checkpoint, sim=sim_config if sim else False, out=out,
-                              save_predictions=save_predictions, overwrite=overwrite, progress=advance)
+                              save_predictions=save_predictions, overwrite=overwrite, progress=advance,
+                              table1=table1, graspnet6dof_checkpoint=graspnet6dof_checkpoint)
     _print_benchmark(result)
+    if result.table1:
+        _print_table1(result)
     if save_predictions is not None:
         for run in result.runs:
             typer.echo(f"predictions: {prediction_file(save_predictions, run.name)}")
@@ -210,12 +235,12 @@ def view(
     from gpnet.viz.render_png import load_mesh_arrays, render_grasps_png
 
     if not png and not serve:
-        raise InputError("give --png FILE and/or --serve")
+        raise UsageError("give --png FILE and/or --serve")
 
     if colour_by not in ("score", "outcome"):
-        raise InputError(f"--colour-by must be 'score' or 'outcome', got {colour_by!r}")
+        raise UsageError(f"--colour-by must be 'score' or 'outcome', got {colour_by!r}")
     if mesh is not None and objects is not None:
-        raise InputError("give --mesh FILE or --objects DIR, not both")
+        raise UsageError("give --mesh FILE or --objects DIR, not both")
     sets = load_predictions(grasps_file)
     object_id = object_id or next(iter(sets))
     if object_id not in sets:

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.cli.common import OVERWRITE_HINT, UsageError, default
 from gpnet.data.generate import generate as generate_dataset
 from gpnet.errors import GpnetError
 from gpnet.sim.engines import ENGINES, PROTOCOLS
@@ -187,7 +187,7 @@ def import_(source: list[Path] = typer.Argument(..., help="ACRONYM .h5 files, or
         loaded = import_acronym(source)
     elif fmt == "gpnet":
         if len(source) != 1:
-            raise GpnetError("--format gpnet takes one annotations/ folder")
+            raise UsageError("--format gpnet takes one annotations/ folder")
         loaded = import_gpnet_annotations(source[0])
     else:
         raise GpnetError(f"unknown format {fmt!r} (acronym, gpnet)")

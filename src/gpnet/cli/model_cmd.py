@@ -14,21 +14,25 @@ from typing import Optional
 
 import typer
 
-from gpnet.cli.common import OVERWRITE_HINT
+from gpnet.cli.common import OVERWRITE_HINT, UsageError
 
 #: :data:`gpnet.model.run.MODEL_PRESETS`.
 MODEL_PRESETS = ("default", "compact", "tiny")
+#: :data:`gpnet.model.run.GRASPNET6DOF`: ``--model`` that trains the 6-DOF-GraspNet-style baseline.
+GRASPNET6DOF = "graspnet6dof"
+#: The ``gpnet train`` flags the graspnet6dof trainer takes; the others are GPNet's and ignored.
+GRASPNET6DOF_FLAGS = ("--data", "--out", "--epochs", "--device", "--seed", "--resume", "--model", "--lr",
+                      "--weight-decay", "--val-fraction", "--checkpoint-every", "--threads", "--init", "--overwrite",
+                      "--yaw-augmentation", "--lr-schedule", "--lr-min-fraction")
 
 
 def _parse_floats(text: str, n: int, name: str) -> list[float]:
-    from gpnet.errors import InputError
-
     try:
         values = [float(v) for v in text.replace(" ", ",").split(",") if v]
     except ValueError:
         values = []
     if len(values) != n:
-        raise InputError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
+        raise UsageError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
     return values
 
 
@@ -44,8 +48,11 @@ def register(app: typer.Typer) -> None:
         device: str = typer.Option("cpu", "--device", help="cpu, cuda or cuda:N."),
         seed: int = typer.Option(0, "--seed", min=0, help="Seed of initialisation, view order and sampling."),
         resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from checkpoints/last.pt."),
-        model: str = typer.Option("default", "--model", help="Network size: default (the original), compact, tiny. "
-                                  "Ignored on --resume (the run's own config is used)."),
+        model: str = typer.Option("default", "--model", help="Network size: default (the original), compact, tiny; "
+                                  "or graspnet6dof: the 6-DOF-GraspNet-style baseline (a conditional VAE and an "
+                                  "evaluator), which takes only " + ", ".join(GRASPNET6DOF_FLAGS[2:]) + " and ignores "
+                                  "the GPNet-specific flags. Ignored on --resume (the run's own config and kind "
+                                  "are used)."),
         lr: float = typer.Option(1e-4, "--lr", help="Adam learning rate."),
         weight_decay: float = typer.Option(1e-4, "--weight-decay", help="Adam weight decay."),
         proposals: int = typer.Option(4000, "--proposals", min=1, help="Proposals sampled per view and step."),
@@ -63,6 +70,22 @@ def register(app: typer.Typer) -> None:
                                            "(the original's 0.01 learns the pitch only over long runs)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Start a new run in --out even when it holds a run "
                                        "or other files (they are replaced)."),
+        yaw_augmentation: bool = typer.Option(False, "--yaw-augmentation", help="Rotate each step's view about the "
+                                              "world Z axis by a random angle (labels stay valid)."),
+        fresh_subsample: bool = typer.Option(False, "--fresh-subsample", help="Subsample clouds larger than the "
+                                             "network's max_points afresh each epoch (default: one fixed subsample)."),
+        weight_repeats: bool = typer.Option(False, "--weight-repeats", help="Weight scarce examples instead of "
+                                            "repeating them to fill a step."),
+        offset_loss: str = typer.Option("mean", "--offset-loss", help="mean (over components and all positives) or "
+                                        "original (summed over components, positives with a successful grasp)."),
+        lr_schedule: str = typer.Option("constant", "--lr-schedule", help="constant or cosine (decays to "
+                                        "--lr-min-fraction of --lr over the run)."),
+        lr_min_fraction: float = typer.Option(0.05, "--lr-min-fraction", min=0.0, max=1.0,
+                                              help="Final learning rate of the cosine schedule, as a share of --lr."),
+        no_cache: bool = typer.Option(False, "--no-cache", help="Recompute each view's backbone geometry every step "
+                                      "(same results, slower; saves about 0.25 MB of memory per view)."),
+        inference_val_views: int = typer.Option(40, "--inference-val-views", min=0, help="Validation views scored on "
+                                                "the inference distribution each epoch (0: off)."),
     ) -> None:
         """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects.
 
@@ -77,9 +100,28 @@ def register(app: typer.Typer) -> None:
         config = TrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay, proposals_per_view=proposals,
                              grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every,
                              offset_weight=offset_weight, angle_weight=angle_weight,
-                             decoded_grasps_per_view=decoded_grasps)
-        if model not in MODEL_PRESETS:
-            raise InputError(f"--model must be one of {', '.join(MODEL_PRESETS)}, got {model!r}")
+                             decoded_grasps_per_view=decoded_grasps, yaw_augmentation=yaw_augmentation,
+                             fresh_subsample=fresh_subsample, weight_repeats=weight_repeats, offset_loss=offset_loss,
+                             lr_schedule=lr_schedule, lr_min_fraction=lr_min_fraction, cache_geometry=not no_cache,
+                             inference_val_views=inference_val_views)
+        if model not in MODEL_PRESETS + (GRASPNET6DOF,):
+            raise InputError(f"--model must be one of {', '.join(MODEL_PRESETS + (GRASPNET6DOF,))}, got {model!r}")
+        from gpnet.model.run import run_model_kind
+
+        if model == GRASPNET6DOF or (resume and run_model_kind(out) == GRASPNET6DOF):
+            from gpnet.model.graspnet6dof.train import GraspNet6DofTrainConfig
+
+            config = GraspNet6DofTrainConfig(epochs=epochs, seed=seed, lr=lr, weight_decay=weight_decay,
+                                             val_fraction=val_fraction, checkpoint_every=checkpoint_every,
+                                             yaw_augmentation=yaw_augmentation, lr_schedule=lr_schedule,
+                                             lr_min_fraction=lr_min_fraction)
+            check_run_output(out, overwrite, hint=OVERWRITE_HINT)
+            row = train(data, out, config, GRASPNET6DOF, resume=resume, overwrite=overwrite, init=init, device=device,
+                        threads=threads, progress=True)
+            keys = ("epoch", "train_total", "val_total", "val_evaluator_accuracy", "val_sample_success")
+            typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
+                                 for k in keys if k in row) + f"  -> {out}")
+            return
         check_run_output(out, overwrite, hint=OVERWRITE_HINT)
         row = train(data, out, config, None if model == "default" else model, resume=resume, overwrite=overwrite,
                     init=init, device=device, threads=threads, progress=True)
@@ -136,7 +178,6 @@ def register(app: typer.Typer) -> None:
                                     "fastest on a machine busy with other jobs)."),
     ) -> None:
         """Predict ranked grasps for one view and write them (best first)."""
-        from gpnet.errors import InputError
         from gpnet.model.inference import PredictConfig
         from gpnet.model.run import check_prediction_output, predict, predict_split
         from gpnet.render import ViewConfig
@@ -144,21 +185,21 @@ def register(app: typer.Typer) -> None:
         given = [n for n, v in (("--cloud", cloud), ("--depth", depth), ("--object", object_dir), ("--data", data))
                  if v is not None]
         if len(given) != 1:
-            raise InputError(f"pass exactly one of --cloud, --depth, --object, --data (got {', '.join(given) or 'none'})")
+            raise UsageError(f"pass exactly one of --cloud, --depth, --object, --data (got {', '.join(given) or 'none'})")
         if out.suffix.lower() not in (".h5", ".hdf5", ".txt"):
-            raise InputError(f"--out {out}: use a .h5 or .txt file name")
+            raise UsageError(f"--out {out}: use a .h5 or .txt file name")
         if view < 0:
-            raise InputError(f"--view must be >= 0, got {view}")
+            raise UsageError(f"--view must be >= 0, got {view}")
         if camera_position is not None and cloud is None:
-            raise InputError("--camera-position is for --cloud only (the other inputs know their camera)")
+            raise UsageError("--camera-position is for --cloud only (the other inputs know their camera)")
         if depth is not None and (intrinsics is None or camera_pose is None):
-            raise InputError("--depth needs --intrinsics and --camera-pose")
+            raise UsageError("--depth needs --intrinsics and --camera-pose")
         if data is not None and split is not None and object_id is not None:
-            raise InputError("--data takes either --object-id or --split, not both")
+            raise UsageError("--data takes either --object-id or --split, not both")
         if data is not None and split is None and object_id is None:
-            raise InputError("--data needs --object-id ID (or --split)")
+            raise UsageError("--data needs --object-id ID (or --split)")
         if split is not None and split not in ("train", "test", "all"):
-            raise InputError(f"--split must be train, test or all, got {split!r}")
+            raise UsageError(f"--split must be train, test or all, got {split!r}")
         if threads:
             import torch
 

@@ -84,7 +84,7 @@ def register(app: typer.Typer) -> None:
 
     @objects.command("prepare")
     def prepare_cmd(
-        inputs: List[Path] = typer.Argument(..., help="Mesh files (OBJ, STL, PLY, OFF, GLB) or folders searched recursively."),
+        inputs: List[Path] = typer.Argument(..., help="Mesh files (OBJ, STL, PLY, OFF, GLB, glTF) or folders searched recursively."),
         out: Path = typer.Option(..., "--out", "-o", help="Output folder; one sub-folder per object."),
         density: Optional[float] = _DENSITY,
         friction: Optional[float] = _FRICTION,

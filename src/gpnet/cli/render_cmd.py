@@ -10,7 +10,7 @@ from pathlib import Path
 
 import typer
 
-from gpnet.cli.common import OVERWRITE_HINT, default
+from gpnet.cli.common import OVERWRITE_HINT, UsageError, default
 from gpnet.render.run import render_folder as _render_folder
 from gpnet.render.views import ViewConfig as _ViewConfig
 
@@ -33,8 +33,8 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(default(_render_folder, "seed"), "--seed", min=0, help="Seed (>= 0) of the scene pose, cameras and noise."),
         depth_format: str = typer.Option(default(_render_folder, "depth_format"), "--depth-format", help="'npy' (float32 m) or 'png' (uint16 mm)."),
         previews: bool = typer.Option(default(_render_folder, "previews"), "--previews/--no-previews", help="Write depth/mask preview PNGs."),
-        pose: str = typer.Option(default(_render_folder, "pose"), "--pose", help="Scene pose: 'sim' (a stable pose from gpnet.sim; the "
-                                 "bbox-face rule if gpnet.sim is missing) or 'bbox-face' (rest on a bounding-box face)."),
+        pose: str = typer.Option(default(_render_folder, "pose"), "--pose", help="Scene pose: 'sim' (a stable pose found by "
+                                 "simulation) or 'bbox-face' (rest on a bounding-box face, no physics)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace --out even when it is a non-empty folder "
                                        "that is not a `gpnet render` folder."),
     ) -> None:
@@ -53,9 +53,9 @@ def register(app: typer.Typer) -> None:
         from gpnet.render.views import check_view_count
 
         if depth_format not in DEPTH_FORMATS:
-            raise InputError(f"--depth-format must be 'npy' or 'png', got {depth_format!r}")
+            raise UsageError(f"--depth-format must be 'npy' or 'png', got {depth_format!r}")
         if pose not in ("sim", "bbox-face"):
-            raise InputError(f"--pose must be 'sim' or 'bbox-face', got {pose!r}")
+            raise UsageError(f"--pose must be 'sim' or 'bbox-face', got {pose!r}")
         if not object_dir.is_dir():
             raise InputError(f"{object_dir} is not a folder")
         view_config = ViewConfig(width=width, height=height, fov_y_deg=fov)

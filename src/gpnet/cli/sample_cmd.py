@@ -15,6 +15,7 @@ from typing import Optional
 import typer
 
 from gpnet.errors import ConfigError
+from gpnet.gripper import DEFAULT_GRIPPER
 
 # The defaults below are gpnet.sampling.run.sample's (importing gpnet.sampling here would load
 # trimesh on every command; tests/test_api.py checks that they agree).
@@ -32,7 +33,7 @@ def register(app):
         pitches: Optional[int] = typer.Option(None, "--pitches", help="Pitches per pair (K; default: the config's, 8)."),
         seed: int = typer.Option(0, "--seed", min=0, help="Random seed (>= 0)."),
         friction: Optional[float] = typer.Option(None, "--friction", help="Friction γ (default: the object's, else 0.5)."),
-        gripper: str = typer.Option("gpnet_box", "--gripper", help="Gripper name or folder."),
+        gripper: str = typer.Option(DEFAULT_GRIPPER, "--gripper", help="Gripper name or folder."),
         config: Optional[Path] = typer.Option(None, "--config", help="SamplingConfig JSON (flags override it)."),
         solid: str = typer.Option("auto", "--solid",
                                   help="auto: the union of convex groups when mesh.obj is a convex decomposition, "

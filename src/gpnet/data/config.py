@@ -10,6 +10,7 @@ import dataclasses
 import math
 
 from gpnet.config import StageConfig, duration_text, require, require_positive
+from gpnet.gripper import DEFAULT_GRIPPER
 from gpnet.objects import ObjectConfig
 from gpnet.render import RenderConfig, ViewConfig
 from gpnet.sampling import SamplingConfig
@@ -50,7 +51,7 @@ class GenerateConfig(StageConfig):
     engine: str = DEFAULT_ENGINE
     dedup_distance: float = 0.004
     dedup_angle_deg: float = 10.0
-    gripper: str = "gpnet_box"
+    gripper: str = DEFAULT_GRIPPER
     object: ObjectConfig = ObjectConfig()
     stable: StablePoseConfig = StablePoseConfig()
     sampling: SamplingConfig = SamplingConfig(n_pairs=60, pitches=4)  # sized for a laptop

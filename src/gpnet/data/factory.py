@@ -18,7 +18,6 @@ Lifecycle of a dataset folder (see :mod:`gpnet.data.schema`):
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import json
 import os
@@ -28,10 +27,8 @@ from typing import Callable, Iterable
 
 from gpnet.data.config import ExecutionOptions, GenerateConfig
 from gpnet.data.records import DatasetError, read_header, read_record, write_record
-from gpnet.errors import GpnetError
+from gpnet.errors import GpnetError, SetupError
 from gpnet.io.atomic import remove_stale_temporaries, write_json
-
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +48,8 @@ class ObjectDone:
 
 def find_meshes(sources: Iterable[str | os.PathLike]) -> list[ObjectTask]:
     """Mesh files under the given files/folders, one task per object id (the file stem)."""
+    from gpnet.objects.loading import MESH_SUFFIXES
+
     tasks: dict[str, ObjectTask] = {}
     for source in sources:
         source = Path(source)
@@ -94,7 +93,7 @@ class DatasetWriter:
                 raise DatasetError(f"{config_file}: corrupt (not JSON)") from None
             if existing != self.config.to_dict():
                 raise DatasetError(f"{self.root}: holds a dataset made with another config; "
-                                   "use a new --out folder (or the same options as before)")
+                                   "use a new output folder (or the same settings as before)")
         self.objects_dir.mkdir(parents=True, exist_ok=True)
         self.prepared_dir.mkdir(parents=True, exist_ok=True)
         for folder in (self.root, self.objects_dir, self.prepared_dir):
@@ -226,12 +225,9 @@ def run_object_task(task: ObjectTask, root: str, config_json: str) -> ObjectDone
 def _worker_init() -> None:
     # pybullet/numpy in each worker: one thread each, the pool provides the parallelism
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        import torch
+    import torch
 
-        torch.set_num_threads(1)
-    except ImportError:
-        pass
+    torch.set_num_threads(1)
 
 
 def generate_dataset(sources: Iterable[str | os.PathLike], out: str | os.PathLike, config: GenerateConfig,
@@ -258,21 +254,19 @@ def _execute(tasks: list[ObjectTask], root: str, config_json: str, options: Exec
         return
     if options.backend == "ray":
         yield from _execute_ray(tasks, root, config_json, options)
-    elif options.jobs == 1:
-        for task in tasks:
-            yield run_object_task(task, root, config_json)
     else:
-        with cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_worker_init) as pool:
-            futures = [pool.submit(run_object_task, task, root, config_json) for task in tasks]
-            for future in cf.as_completed(futures):
-                yield future.result()
+        from gpnet.parallel import parallel_map
+
+        work = [(task, root, config_json) for task in tasks]
+        for _, done in parallel_map(run_object_task, work, options.jobs, initializer=_worker_init):
+            yield done
 
 
 def _execute_ray(tasks: list[ObjectTask], root: str, config_json: str, options: ExecutionOptions):
     try:
         import ray
     except ImportError:
-        raise GpnetError("--backend ray needs Ray: pip install 'gpnet[ray]'") from None
+        raise SetupError("the ray backend needs Ray: pip install 'gpnet[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
         kwargs = {"address": options.ray_address} if options.ray_address else {"num_cpus": options.jobs}

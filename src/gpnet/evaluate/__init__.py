@@ -4,7 +4,7 @@
 * :mod:`gpnet.evaluate.rule`: success@k % and coverage@k % against ground-truth positives.
 * :mod:`gpnet.evaluate.simulation`: simulated success@k % through a :class:`Simulator`.
 * :mod:`gpnet.evaluate.planners`: ``plan(observation) -> (Grasps, timing)`` for GPNet, a
-  GPD-like antipodal baseline and random grasps.
+  6-DOF-GraspNet-style planner, a GPD-like antipodal baseline and random grasps.
 * :mod:`gpnet.evaluate.benchmark`: every planner on the same observations (seed table 1).
 * :mod:`gpnet.evaluate.report`: Markdown + CSV + PNG report folders.
 """

@@ -89,8 +89,9 @@ class AntipodalPlannerConfig(StageConfig):
     """The GPD-like sample-then-score baseline on an observed point cloud.
 
     Normals: PCA over ``normal_neighbours`` nearest points, oriented towards the camera.
-    Pairs: random point pairs ``(c1, c2)`` with width in ``[min_width, max_width]`` whose
-    connecting line lies inside both friction cones (half-angle ``arctan(friction)``) and
+    Pairs: random point pairs ``(c1, c2)`` with width in ``[min_width, max_width]`` (None: the
+    planner's gripper's ``max_opening``) whose connecting line lies inside both friction
+    cones (half-angle ``arctan(friction)``) and
     whose midpoint is at least ``min_centre_height`` above the support plane; each pair gives
     ``pitches_per_pair`` grasps (pitch uniform in ``[0, π]``).  With ``collision_check``, a
     grasp is dropped when its open gripper (fingers at the maximum opening, and the palm),
@@ -106,7 +107,7 @@ class AntipodalPlannerConfig(StageConfig):
     n_grasps: int = 10_000
     friction: float = 0.5
     min_width: float = 0.002
-    max_width: float = 0.085
+    max_width: float | None = None
     min_centre_height: float = 0.005
     pitches_per_pair: int = 10
     normal_neighbours: int = 16
@@ -126,12 +127,14 @@ class AntipodalPlannerConfig(StageConfig):
         require(isinstance(self.oversample, (int, float)) and self.oversample >= 1, "AntipodalPlannerConfig",
                 f"oversample must be >= 1, got {self.oversample!r}")
         require_positive("AntipodalPlannerConfig", n_grasps=self.n_grasps, friction=self.friction,
-                         max_width=self.max_width, pitches_per_pair=self.pitches_per_pair,
+                         pitches_per_pair=self.pitches_per_pair,
                          pair_batch=self.pair_batch, max_rounds=self.max_rounds, max_pairs=self.max_pairs,
                          max_pair_trials=self.max_pair_trials)
         require_non_negative("AntipodalPlannerConfig", min_width=self.min_width, min_centre_height=self.min_centre_height,
                              approach_distance=self.approach_distance)
-        require(self.min_width < self.max_width, "AntipodalPlannerConfig", "min_width must be < max_width")
+        if self.max_width is not None:
+            require_positive("AntipodalPlannerConfig", max_width=self.max_width)
+            require(self.min_width < self.max_width, "AntipodalPlannerConfig", "min_width must be < max_width")
         require(isinstance(self.normal_neighbours, int) and self.normal_neighbours >= 3,
                 "AntipodalPlannerConfig", f"normal_neighbours must be an integer >= 3, got {self.normal_neighbours!r}")
 
@@ -151,6 +154,11 @@ class RandomPlannerConfig(StageConfig):
 
 #: Most grasps a planner is asked for per observation (the seed's table 1 uses 10k).
 MAX_BENCHMARK_GRASPS = 200_000
+#: The planners :func:`gpnet.evaluate.planners.make_planner` makes, by name.
+PLANNERS = ("gpnet", "graspnet6dof", "antipodal", "random")
+#: The planners of the seed's table 1 (``gpnet benchmark-planners --table1``), in its order:
+#: GPD-like, 6-DOF-GraspNet-style, GPNet.
+TABLE1_PLANNERS = ("antipodal", "graspnet6dof", "gpnet")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,7 +177,7 @@ class BenchmarkConfig(StageConfig):
     def validate(self) -> None:
         require(len(self.planners) > 0, "BenchmarkConfig", "planners must not be empty")
         for name in self.planners:
-            require(name in ("gpnet", "antipodal", "random"), "BenchmarkConfig", f"unknown planner {name!r}")
+            require(name in PLANNERS, "BenchmarkConfig", f"unknown planner {name!r} ({', '.join(PLANNERS)})")
         require(isinstance(self.n_grasps, int) and 0 < self.n_grasps <= MAX_BENCHMARK_GRASPS, "BenchmarkConfig",
                 f"n_grasps must be an integer in 1..{MAX_BENCHMARK_GRASPS:,} (each planner's grasps are matched "
                 f"against every ground-truth grasp), got {self.n_grasps!r}")

@@ -131,6 +131,7 @@ class DatasetGroundTruth:
     Ids follow :func:`gpnet.data.interop.export_gpnet_annotations`: the object id, or
     ``<object_id>_scene<k>`` for objects with several scenes (grasps in that scene's world
     frame).  ``split`` (``train``/``test``) restricts to the dataset's split file.
+    ``gripper``: the gripper the dataset's candidates were simulated with (its config's).
     """
 
     def __init__(self, root: str | os.PathLike, split: str | None = None):
@@ -147,12 +148,14 @@ class DatasetGroundTruth:
 
             keep = set(split_object_ids(root, split))
         self.root = root
+        self.gripper: str | None = None
         self._sets: dict[str, tuple[Grasps, np.ndarray]] = {}
         self._scenes: dict[str, tuple[str, np.ndarray]] = {}
         for path in files:
             record = read_record(path, with_images=False)
             if keep is not None and record.object_id not in keep:
                 continue
+            self.gripper = self.gripper or record.config.get("gripper")
             scenes = len(record.scene_poses)
             for s in range(scenes):
                 name = record.object_id if scenes == 1 else f"{record.object_id}_scene{s}"

@@ -1,6 +1,9 @@
 """Grasp planners behind one interface: ``plan(observation) -> (Grasps, timing)``.
 
 * :class:`GpnetPlanner`: the Grasp Proposal Network (``gpnet.model.inference.predict``).
+* ``graspnet6dof``: a 6-DOF-GraspNet-style planner (a conditional VAE samples grasps, an
+  evaluator scores them, gradient steps refine them;
+  :class:`gpnet.model.graspnet6dof.planner.GraspNet6DofPlanner`).
 * :class:`AntipodalPlanner`: a sample-then-score baseline in the spirit of GPD — antipodal
   contact pairs on the *observed* point cloud (normals estimated from the cloud), each
   expanded over pitches, hand poses whose open gripper hits the table or the observed cloud
@@ -25,6 +28,7 @@ from gpnet.errors import InputError
 from gpnet.evaluate.config import AntipodalPlannerConfig, RandomPlannerConfig
 from gpnet.grasp import Grasps
 from gpnet.grasp.collision import gripper_boxes, gripper_hits_points, gripper_lowest_z  # noqa: F401 (re-exported)
+from gpnet.gripper import as_gripper
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -78,14 +82,16 @@ class GpnetPlanner:
     (a :class:`gpnet.model.inference.PredictConfig`; None: its defaults) and the
     observation's camera position (for its occlusion check); its per-stage timings are
     reported.  The model is loaded (and cached) by the first call, so a
-    benchmark's first, warm-up call includes the loading.
+    benchmark's first, warm-up call includes the loading.  ``device``: where the network
+    runs (``cpu``, ``cuda``, ``cuda:N``).
     """
 
     name = "gpnet"
 
     def __init__(self, checkpoint: Any = None, predict: Callable[..., Grasps] | None = None,
-                 predict_config: Any = None, clock: Callable[[], float] = time.perf_counter):
+                 predict_config: Any = None, clock: Callable[[], float] = time.perf_counter, device: str = "cpu"):
         self.checkpoint = checkpoint
+        self.device = device
         self.predict_config = predict_config
         self._predict = predict
         self._clock = clock
@@ -97,7 +103,7 @@ class GpnetPlanner:
 
             def run(points):
                 return predict(points, checkpoint=self.checkpoint, config=self.predict_config, timings=stages,
-                               camera_position=observation.camera_position)
+                               camera_position=observation.camera_position, device=self.device)
         else:
             def run(points):
                 return self._predict(points, checkpoint=self.checkpoint)
@@ -110,26 +116,20 @@ class GpnetPlanner:
 
 
 # ------------------------------------------------------------------ GPD-like baseline
-def estimate_normals(points: np.ndarray, neighbours: int = 16, viewpoint: np.ndarray | None = None) -> np.ndarray:
-    """Unit normals ``(P, 3)`` of a point cloud ``(P, 3)`` by PCA over the nearest neighbours.
-
-    The normal is the covariance's least-variance direction, flipped to face ``viewpoint``
-    (the camera: a visible surface faces it); without a viewpoint, away from the centroid.
+def observed_normals(points: np.ndarray, neighbours: int = 16, viewpoint: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals ``(P, 3)`` float64 of an observed cloud ``(P, 3)``: the PCA normals of
+    :func:`gpnet.model.ops.estimate_normals` (the one implementation, which inference's
+    friction-cone check uses too), facing ``viewpoint`` (the camera: a visible surface
+    faces it) or, without one, away from the centroid.
     """
-    from scipy.spatial import cKDTree
-
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 3:
-        raise InputError(f"estimate_normals: need (P >= 3, 3) points, got {pts.shape}")
-    k = min(neighbours, pts.shape[0])
-    _, index = cKDTree(pts).query(pts, k=k)
-    local = pts[index] - pts[index].mean(axis=1, keepdims=True)          # (P, k, 3)
-    covariance = np.einsum("pki,pkj->pij", local, local)
-    _, vectors = np.linalg.eigh(covariance)                              # ascending eigenvalues
-    normals = vectors[:, :, 0]
-    towards = (viewpoint[None, :] - pts) if viewpoint is not None else (pts - pts.mean(axis=0))
-    flip = np.einsum("pi,pi->p", normals, towards) < 0
-    return normals * np.where(flip, -1.0, 1.0)[:, None]
+        raise InputError(f"observed_normals: need (P >= 3, 3) points, got {pts.shape}")
+    import torch
+
+    from gpnet.model.ops.normals import estimate_normals  # torch: imported on use
+
+    return estimate_normals(torch.from_numpy(np.ascontiguousarray(pts)), neighbours, viewpoint=viewpoint).numpy()
 
 
 def antipodal_pair_mask(c1, c2, n1, n2, friction: float, min_width: float, max_width: float) -> np.ndarray:
@@ -150,7 +150,10 @@ class AntipodalPlanner:
     """GPD-like baseline (see the module docstring and :class:`AntipodalPlannerConfig`).
 
     ``scorer(contacts (B, 2, 3), normals (B, 2, 3), friction, mass_center (3,)) -> (B,)``
-    defaults to ``gpnet.quality.ferrari_canny``.
+    defaults to ``gpnet.quality.ferrari_canny``.  ``gripper`` (a
+    :class:`~gpnet.gripper.GripperSpec`, a bundled name or a folder; None: the default
+    gripper): its ``max_opening`` bounds the pairs' width unless ``config.max_width`` does,
+    and its pads and palm are the collision check's.
     """
 
     name = "antipodal"
@@ -172,12 +175,10 @@ class AntipodalPlanner:
         scorer = self._scorer
         if scorer is None:
             from gpnet.quality import ferrari_canny as scorer
-        spec = None
-        if self.config.collision_check:
-            from gpnet.gripper import load_gripper
-
-            spec = self._gripper or load_gripper()
         cfg = self.config
+        gripper = as_gripper(self._gripper)
+        spec = gripper if cfg.collision_check else None
+        max_width = gripper.max_opening if cfg.max_width is None else cfg.max_width
         rng = self._rng(observation)
         pts = observation.points
         clock = self._clock
@@ -185,7 +186,7 @@ class AntipodalPlanner:
         t0 = clock()
         if len(pts) < 3:  # nothing to estimate normals from: no grasps, not an error
             return Grasps.empty(), {**times, "total_s": clock() - t0, "n_pairs": 0.0}
-        normals = estimate_normals(pts, cfg.normal_neighbours, observation.camera_position)
+        normals = observed_normals(pts, cfg.normal_neighbours, observation.camera_position)
         times["normals_s"] = clock() - t0
         tree = None
         kept: list[Grasps] = []
@@ -201,7 +202,7 @@ class AntipodalPlanner:
             if request <= 0:
                 break
             t = clock()
-            first, second = self._sample_pairs(pts, normals, request, rng, budget)
+            first, second = self._sample_pairs(pts, normals, request, rng, budget, max_width)
             times["sampling_s"] += clock() - t
             if len(first) == 0:
                 break
@@ -238,10 +239,10 @@ class AntipodalPlanner:
         return grasps, times
 
     def _sample_pairs(self, pts: np.ndarray, normals: np.ndarray, n_pairs: int, rng: np.random.Generator,
-                      budget: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Indices ``(first, second)`` of up to ``n_pairs`` antipodal pairs of observed points,
-        testing random point pairs ``pair_batch`` at a time while ``budget[0]`` (random pairs
-        left to test, shared by all rounds of one plan) lasts."""
+                      budget: list[int], max_width: float) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``(first, second)`` of up to ``n_pairs`` antipodal pairs of observed points
+        no wider than ``max_width``, testing random point pairs ``pair_batch`` at a time while
+        ``budget[0]`` (random pairs left to test, shared by all rounds of one plan) lasts."""
         cfg = self.config
         found_first, found_second, total = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], 0
         while total < n_pairs and budget[0] > 0:
@@ -249,7 +250,7 @@ class AntipodalPlanner:
             budget[0] -= batch
             i = rng.integers(0, len(pts), batch)
             j = rng.integers(0, len(pts), batch)
-            keep = antipodal_pair_mask(pts[i], pts[j], normals[i], normals[j], cfg.friction, cfg.min_width, cfg.max_width)
+            keep = antipodal_pair_mask(pts[i], pts[j], normals[i], normals[j], cfg.friction, cfg.min_width, max_width)
             keep &= (pts[i, 2] + pts[j, 2]) / 2.0 >= cfg.min_centre_height
             found_first.append(i[keep])
             found_second.append(j[keep])
@@ -317,16 +318,30 @@ def _stable_hash(text: str) -> int:
     return zlib.crc32(text.encode("utf-8"))
 
 
-def make_planner(name: str, n_grasps: int, seed: int = 0, checkpoint: Any = None) -> Planner:
-    """A planner by name (``gpnet``, ``antipodal``, ``random``) asked for ``n_grasps``."""
+def make_planner(name: str, n_grasps: int, seed: int = 0, checkpoint: Any = None, device: str = "cpu") -> Planner:
+    """A planner by name (:data:`gpnet.evaluate.config.PLANNERS`: ``gpnet``, ``graspnet6dof``,
+    ``antipodal``, ``random``) asked for ``n_grasps``.
+
+    ``checkpoint``: the named network planner's checkpoint (``gpnet``: default the shipped
+    one; ``graspnet6dof``: default :data:`gpnet.model.graspnet6dof.planner.DEFAULT_CHECKPOINT`,
+    not shipped yet, so without one this fails in one line naming it); ``device``: where a
+    network planner runs.
+    """
     if name == "gpnet":
         from gpnet.model.inference import PredictConfig
 
         # the network scores n_grasps proposals (the seed's "10k grasps per object");
         # thresholds and NMS keep their defaults, so fewer grasps come out
-        return GpnetPlanner(checkpoint, predict_config=PredictConfig(max_proposals=n_grasps, seed=seed))
+        return GpnetPlanner(checkpoint, predict_config=PredictConfig(max_proposals=n_grasps, seed=seed), device=device)
+    if name == "graspnet6dof":
+        from gpnet.model.graspnet6dof.planner import GraspNet6DofPlanner, GraspNet6DofPlannerConfig
+
+        # n_grasps latents decoded, scored and refined (the seed's "10k grasps per object")
+        return GraspNet6DofPlanner(checkpoint, GraspNet6DofPlannerConfig(n_grasps=n_grasps, seed=seed), device=device)
     if name == "antipodal":
         return AntipodalPlanner(AntipodalPlannerConfig(n_grasps=n_grasps), seed)
     if name == "random":
         return RandomPlanner(RandomPlannerConfig(n_grasps=n_grasps), seed)
-    raise InputError(f"unknown planner {name!r} (gpnet, antipodal, random)")
+    from gpnet.evaluate.config import PLANNERS
+
+    raise InputError(f"unknown planner {name!r} ({', '.join(PLANNERS)})")

@@ -221,6 +221,19 @@ def write_report(out_dir: str | os.PathLike, *, title: str = "gpnet evaluation",
     if inputs:
         md += ["## Inputs", ""] + [f"- **{k}**: `{v}`" for k, v in inputs.items()] + [""]
     with atomic_directory(out_dir) as tmp:
+        if benchmark is not None and benchmark.table1:
+            headers, rows = benchmark.table1_rows()
+            md += ["## Table 1: time to produce and score 10,000 grasps per object", "",
+                   "The seed's figures (from the source document) next to ours on the same views: each planner "
+                   f"was asked for {benchmark.config.n_grasps:,} grasps per observation and timed after a warm-up "
+                   "call that is not counted (wall-clock seconds, scaled to 10,000 grasps; torch on "
+                   f"{benchmark.cpu_threads or 'its default number of'} CPU thread(s); the antipodal baseline is "
+                   "NumPy on the CPU). success@k and coverage@k: rule-based, against the ground truth, top k % "
+                   f"by rule `{benchmark.config.rule.top_k_rule}`; means over observations.", "",
+                   markdown_table(headers, rows), ""]
+            if not benchmark.gpu_runs:
+                md += ["No GPU was available: the GPU column is n/a.", ""]
+            atomic_write_text(tmp / "table1.csv", _csv_text(headers, rows))
         if benchmark is not None:
             headers, rows = benchmark_tables(benchmark)
             md += ["## Planners (same objects and views)", "",

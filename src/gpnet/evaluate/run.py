@@ -11,6 +11,7 @@ Both optionally write a report folder (:func:`gpnet.evaluate.report.write_report
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 from pathlib import Path
@@ -97,7 +98,7 @@ def _config(value, kind, what: str):
 
 def evaluate(predictions, *, data=None, objects=None, split: str | None = None, ground_truth=None,
              rule: bool | RuleConfig | None = None, sim: bool | SimEvalConfig = False, check_contacts: bool = False,
-             out: str | os.PathLike | None = None, overwrite: bool = False,
+             gripper: Any = None, out: str | os.PathLike | None = None, overwrite: bool = False,
              progress: Callable[[int, int], None] | None = None) -> Evaluation:
     """Evaluate predicted grasps: rule-based and/or simulated success@k % (and coverage@k %).
 
@@ -115,6 +116,9 @@ def evaluate(predictions, *, data=None, objects=None, split: str | None = None, 
             engine, k levels, how many grasps); the ``seed`` protocol needs ``data``.
         check_contacts: seed protocol: also fail a grasp whose closed fingers miss its own
             predicted contacts/width (the annotation check).
+        gripper: seed protocol: the gripper that executes the grasps (a
+            :class:`gpnet.gripper.GripperSpec`, a bundled name or a folder); None: the
+            dataset's own, the one its candidates were simulated with.
         out: a report folder to write (an earlier report there is replaced atomically);
             overwrite: replace a non-empty folder that is not a report.
         progress: called as ``progress(done, total)`` after each simulated object.
@@ -163,7 +167,9 @@ def evaluate(predictions, *, data=None, objects=None, split: str | None = None, 
         else:
             dataset = DatasetGroundTruth(data, split)
             targets, ids = dataset.sim_target, dataset.object_ids()
-        simulator = ProtocolSimulator(targets, sim_config.protocol, sim_config.engine, check_contacts=check_contacts)
+            gripper = gripper if gripper is not None else dataset.gripper
+        simulator = ProtocolSimulator(targets, sim_config.protocol, sim_config.engine, gripper=gripper,
+                                      check_contacts=check_contacts)
         done = [0]
 
         def advance(_object_id: str) -> None:
@@ -181,6 +187,29 @@ def evaluate(predictions, *, data=None, objects=None, split: str | None = None, 
     return Evaluation(rule=rule_result, sim=sim_result, report=report, inputs=inputs)
 
 
+@contextlib.contextmanager
+def _torch_threads(threads: int):
+    """torch's CPU threads set to ``threads`` inside the block (0: left as they are)."""
+    if not threads:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _table1_gpu() -> str | None:
+    """The name of the CUDA device ``--table1`` also times the network planners on, or None."""
+    import torch
+
+    return torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+
+
 def prediction_file(save_predictions: str | os.PathLike, planner: str) -> Path:
     """Where :func:`benchmark_planners` writes a planner's grasps: ``<stem>_<planner><suffix or .h5>``."""
     save_predictions = Path(save_predictions)
@@ -190,13 +219,15 @@ def prediction_file(save_predictions: str | os.PathLike, planner: str) -> Path:
 def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | None = None, *, ground_truth=None,
                        observations=None, views: int = 1, checkpoint=None, sim: bool | SimEvalConfig = False,
                        out: str | os.PathLike | None = None, save_predictions: str | os.PathLike | None = None,
-                       overwrite: bool = False, progress: Callable[[str, int, int], None] | None = None):
+                       overwrite: bool = False, progress: Callable[[str, int, int], None] | None = None,
+                       table1: bool = False, graspnet6dof_checkpoint=None):
     """Time every planner on the same objects and views (seed table 1) and score their grasps.
 
     Args:
         objects: a folder of meshes ``<object_id>.obj``, used as they are (world = mesh frame).
         config: :class:`gpnet.evaluate.config.BenchmarkConfig` (planners ``gpnet``,
-            ``antipodal``, ``random``; grasps asked per observation; root seed; rule settings).
+            ``graspnet6dof``, ``antipodal``, ``random``; grasps asked per observation; root
+            seed; rule settings).
         ground_truth: a ground-truth grasp file, for rule-based success and coverage.
         observations: precomputed clouds (``.npz`` with ``<id>/view<k>/points`` ``(P, 3)`` and
             optionally ``/camera`` ``(3,)``, m, world; or a list of
@@ -204,6 +235,9 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
             of each mesh (:func:`gpnet.evaluate.benchmark.render_observations`, seeded by
             ``config.seed``).
         checkpoint: the GPNet planner's checkpoint (default: the shipped one).
+        graspnet6dof_checkpoint: the ``graspnet6dof`` planner's checkpoint (default:
+            :data:`gpnet.model.graspnet6dof.planner.DEFAULT_CHECKPOINT`; none is shipped yet,
+            so without one that planner fails up front in one line).
         sim: also simulate (GPNet protocol): True (the best :data:`BENCHMARK_SIM_GRASPS` per
             observation) or a :class:`gpnet.evaluate.config.SimEvalConfig`.
         out: a report folder to write; overwrite: replace a non-empty folder that is not one.
@@ -211,6 +245,12 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
             :func:`prediction_file` ``(save_predictions, planner)``.
         progress: called as ``progress(stage, done, total)``, stage ``rendering`` (once,
             before the views are rendered) or ``planning`` (after each planner x observation).
+        table1: the seed's table 1 in one run: the planners are
+            :data:`gpnet.evaluate.config.TABLE1_PLANNERS` (GPD-like ``antipodal``,
+            ``graspnet6dof``, ``gpnet``; ``config.planners`` is ignored), torch runs on one CPU
+            thread, each planner makes an untimed warm-up call first, the network planners are
+            timed again on the GPU when CUDA is available, and the report gets the seed's
+            table next to ours (:meth:`gpnet.evaluate.benchmark.BenchmarkResult.table1_rows`).
     Returns:
         :class:`gpnet.evaluate.benchmark.BenchmarkResult` (``runs`` per planner: timings,
         ``rule``, ``sim``; ``table()`` one row per planner).
@@ -226,6 +266,11 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
     config = config if config is not None else BenchmarkConfig()
     if not isinstance(config, BenchmarkConfig):
         raise InputError(f"benchmark_planners: config must be a BenchmarkConfig, got {type(config).__name__}")
+    if table1:
+        from gpnet.evaluate.config import TABLE1_PLANNERS
+
+        config = config.replace(planners=TABLE1_PLANNERS)
+    checkpoints = {"gpnet": checkpoint, "graspnet6dof": graspnet6dof_checkpoint}
     if sim is True:
         sim_config = SimEvalConfig(max_grasps_per_object=BENCHMARK_SIM_GRASPS)
     else:
@@ -248,6 +293,10 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
         from gpnet.model.inference import load_model
 
         load_model(checkpoint)  # fail now, not after the other planners ran (the model is cached)
+    if "graspnet6dof" in config.planners:
+        from gpnet.model.graspnet6dof.planner import load_model as load_graspnet6dof
+
+        load_graspnet6dof(graspnet6dof_checkpoint)  # likewise (none is shipped yet: one line naming it)
     if observations is None:
         if progress is not None:
             progress("rendering", 0, len(ids) * views)
@@ -255,16 +304,27 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
     if not obs:
         raise InputError("benchmark_planners: no observations to plan on")
     gt = ground_truth_source(None, None, ground_truth, sorted({o.object_id for o in obs})) if ground_truth else None
-    planners = [make_planner(name, config.n_grasps, config.seed, checkpoint) for name in config.planners]
+    planners = [make_planner(name, config.n_grasps, config.seed, checkpoints.get(name)) for name in config.planners]
     simulator = ProtocolSimulator(mesh_targets(objects), sim_config.protocol, sim_config.engine) if sim_config else None
-    total, done = len(obs) * len(planners), [0]
+    gpu = _table1_gpu() if table1 else None
+    gpu_planners = [n for n in config.planners if n in checkpoints] if gpu else []
+    total, done = len(obs) * (len(planners) + len(gpu_planners)), [0]
 
     def advance(_planner: str, _label: str) -> None:
         done[0] += 1
         if progress is not None:
             progress("planning", done[0], total)
 
-    result = run_benchmark(obs, planners, gt, config, simulator, sim_config or SimEvalConfig(), progress=advance)
+    with _torch_threads(1 if table1 else 0):
+        result = run_benchmark(obs, planners, gt, config, simulator, sim_config or SimEvalConfig(), progress=advance,
+                               warmup=table1)
+        gpu_runs = ()
+        if gpu_planners:
+            on_gpu = [make_planner(name, config.n_grasps, config.seed, checkpoints[name], device="cuda")
+                      for name in gpu_planners]
+            gpu_runs = run_benchmark(obs, on_gpu, None, config, progress=advance, warmup=True).runs
+    if table1:
+        result = dataclasses.replace(result, gpu_runs=tuple(gpu_runs), table1=True, cpu_threads=1, gpu_name=gpu or "")
     if save_predictions is not None:
         from gpnet.grasp import write_grasp_sets
 
@@ -276,5 +336,9 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
                   else f"rendered, {views} view(s), seed {config.seed}"}
         if ground_truth:
             inputs["ground_truth"] = str(ground_truth)
-        write_report(out, title="gpnet planner benchmark", benchmark=result, inputs=inputs)
+        for name in ("gpnet", "graspnet6dof"):
+            if name in config.planners:
+                inputs[f"{name} checkpoint"] = str(checkpoints[name]) if checkpoints[name] is not None else "default"
+        write_report(out, title="gpnet planner benchmark" + (" (seed table 1)" if table1 else ""), benchmark=result,
+                     inputs=inputs)
     return result

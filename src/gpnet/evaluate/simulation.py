@@ -29,10 +29,6 @@ from gpnet.evaluate.topk import SIM_TOP_K_RULE, success_at_k, top_k_counts
 from gpnet.grasp import Grasps
 from gpnet.sim.engines import DEFAULT_ENGINE, SimTarget, check_choice, protocol_spec, simulate
 
-#: File extensions tried, in order, for ``<objects_dir>/<object_id>.<ext>``.
-MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb")
-
-
 class Simulator(Protocol):
     """Runs grasps on one object and returns one status code per grasp."""
 
@@ -46,23 +42,29 @@ class Simulator(Protocol):
 
 
 def find_mesh(objects_dir: str | os.PathLike, object_id: str) -> Path:
-    """``<objects_dir>/<object_id>.<ext>`` for the first known mesh extension that exists."""
+    """``<objects_dir>/<object_id>.<ext>`` for the first mesh suffix
+    (:data:`gpnet.objects.loading.MESH_SUFFIXES`, in order) that exists."""
+    from gpnet.objects.loading import MESH_SUFFIXES
+
     folder = Path(objects_dir)
-    for ext in MESH_EXTENSIONS:
+    for ext in MESH_SUFFIXES:
         candidate = folder / f"{object_id}{ext}"
         if candidate.is_file():
             return candidate
-    raise InputError(f"{folder}: no mesh for object {object_id!r} (tried {', '.join(MESH_EXTENSIONS)})")
+    raise InputError(f"{folder}: no mesh for object {object_id!r} (tried {', '.join(MESH_SUFFIXES)})")
 
 
 def list_mesh_ids(objects_dir: str | os.PathLike) -> list[str]:
-    """Sorted ids of every mesh file (known extension) directly in ``objects_dir``."""
+    """Sorted ids of every mesh file (a suffix in :data:`gpnet.objects.loading.MESH_SUFFIXES`)
+    directly in ``objects_dir``."""
+    from gpnet.objects.loading import MESH_SUFFIXES
+
     folder = Path(objects_dir)
     if not folder.is_dir():
         raise InputError(f"{folder}: not a folder of object meshes")
-    ids = sorted({p.stem for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS})
+    ids = sorted({p.stem for p in folder.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES})
     if not ids:
-        raise InputError(f"{folder}: no mesh files ({', '.join(MESH_EXTENSIONS)})")
+        raise InputError(f"{folder}: no mesh files ({', '.join(MESH_SUFFIXES)})")
     return ids
 
 

@@ -178,6 +178,18 @@ def matrices_from_poses(centres, rotations) -> np.ndarray:
     return out
 
 
+def invert_transform(transform) -> np.ndarray:
+    """Inverse of rigid ``(..., 4, 4)`` transforms (transpose the rotation); the one rigid
+    inversion of the package (cameras, simulator poses)."""
+    t = np.asarray(transform, dtype=np.float64)
+    out = np.zeros_like(t)
+    rot_t = np.swapaxes(t[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rot_t
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rot_t, t[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
 def poses_from_matrices(matrices) -> tuple[np.ndarray, np.ndarray]:
     """Split ``(N, 4, 4)`` homogeneous transforms into centres ``(N, 3)`` and rotations."""
     m = _as_batch(matrices, (4, 4), "matrices")

@@ -121,28 +121,11 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[Any]:
 
     On an exception the temporary file is removed and ``path`` is untouched.
     """
-    path = Path(path)
-    _refuse_other_kind(path, "file")
-    created = _make_parents(path.parent)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except BaseException:
-        _remove_created(created)
-        raise
-    try:
-        with os.fdopen(fd, mode) as handle:
+    with atomic_path(path) as tmp:
+        with open(tmp, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
-        _honour_umask(tmp)
-        _refuse_other_kind(path, "file")  # it may have appeared meanwhile
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        _remove_created(created)
-        raise
 
 
 @contextlib.contextmanager
@@ -161,7 +144,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield Path(tmp)
         _honour_umask(tmp)
-        _refuse_other_kind(path, "file")
+        _refuse_other_kind(path, "file")  # it may have appeared meanwhile
         os.replace(tmp, path)
         _fsync_dir(path.parent)
     except BaseException:

@@ -8,6 +8,8 @@
 * :mod:`~gpnet.model.batch` — the training-data interface; :mod:`~gpnet.model.synthetic` smoke data.
 * :mod:`~gpnet.model.losses`, :mod:`~gpnet.model.train` — sampling, loss, training loop (DDP).
 * :mod:`~gpnet.model.inference`, :mod:`~gpnet.model.checkpoint` — ``predict`` and checkpoints.
+* :mod:`~gpnet.model.graspnet6dof` — a 6-DOF-GraspNet-style baseline (conditional VAE, evaluator,
+  gradient refinement) trained by ``gpnet train --model graspnet6dof``.
 
 Importing this package imports torch; :mod:`gpnet` itself does not.
 """

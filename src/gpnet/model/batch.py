@@ -34,7 +34,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from gpnet.errors import FileFormatError, InputError
+from gpnet.errors import ConfigError, FileFormatError, InputError
 from gpnet.io import atomic_write_bytes
 
 VIEW_KEYS = ("points", "gt_contacts", "gt_centres", "gt_cos", "gt_success", "object_id")
@@ -180,13 +180,13 @@ def open_source(spec: str | os.PathLike | Sequence) -> Sequence:
             if not 1 <= len(parts) <= 3 or min(parts) < 0 or parts[0] < 1:
                 raise ValueError
         except ValueError:
-            raise InputError(f"--data {text!r}: expected synthetic:OBJECTS[:VIEWS[:SEED]] with positive integers") from None
+            raise ConfigError(f"data {text!r}: expected synthetic:OBJECTS[:VIEWS[:SEED]] with positive integers") from None
         objects, views, seed = (parts + [2, 0])[:3] if len(parts) == 1 else (parts + [0])[:3]
         total = objects * max(1, views)
         if total > MAX_SYNTHETIC_VIEWS:
             from gpnet.config import duration_text, size_text
 
-            raise InputError(f"{text!r}: {total:,} synthetic views would need ~{size_text(total * 0.1e6)} of memory "
+            raise ConfigError(f"{text!r}: {total:,} synthetic views would need ~{size_text(total * 0.1e6)} of memory "
                              f"and ~{duration_text(total * 0.013)} to make (~0.1 MB and 0.013 s each); the limit is "
                              f"{MAX_SYNTHETIC_VIEWS:,} views")
         return ViewList(synthetic_views(objects, views_per_object=max(1, views), seed=seed))

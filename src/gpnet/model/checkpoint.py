@@ -3,12 +3,17 @@
 Layout (format version :data:`FORMAT_VERSION`)::
 
     {"format": "gpnet-checkpoint", "format_version": 1, "gpnet_version": str,
+     "model_kind": "gpnet" | "graspnet6dof",   # absent in older files: "gpnet"
      "model_config": GPNetConfig.to_dict(), "model_state": state_dict,
      "train_state": {...} or None   # optimizer state, epoch, step, metrics history, configs
      "metadata": {...}}             # free-form: validation numbers, data description
 
 Only tensors, numbers, strings, lists and dicts are stored, so the file loads with
 ``torch.load(weights_only=True)`` (no pickled code runs).  Writes are atomic.
+
+``model_kind`` names the network (:data:`MODEL_KINDS`): GPNet (:class:`gpnet.model.network.GPNet`)
+or the 6-DOF-GraspNet-style baseline (:mod:`gpnet.model.graspnet6dof`), so that a
+checkpoint of one kind given where the other is expected fails with one line.
 """
 
 from __future__ import annotations
@@ -26,6 +31,9 @@ from gpnet.io.atomic import atomic_path
 
 FORMAT = "gpnet-checkpoint"
 FORMAT_VERSION = 1
+#: The networks a checkpoint can hold (its ``model_kind``); a model class names its own in
+#: ``MODEL_KIND`` (GPNet, which predates the field, has none: ``"gpnet"``).
+MODEL_KINDS = ("gpnet", "graspnet6dof")
 
 #: The checkpoint shipped inside the package (package data ``gpnet/checkpoints/``), used
 #: whenever no checkpoint is named.
@@ -71,6 +79,7 @@ def save_checkpoint(path: str | os.PathLike, model, train_state: dict | None = N
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "gpnet_version": __version__,
+        "model_kind": getattr(module, "MODEL_KIND", "gpnet"),
         "model_config": module.config.to_dict(),
         "model_state": {k: v.detach().cpu() for k, v in module.state_dict().items()},
         "train_state": _train_state_plain(train_state),
@@ -86,11 +95,14 @@ def _train_state_plain(state):
     return {k: (v if k == "optimizer" else _plain(v)) for k, v in state.items()}
 
 
-def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+def load_checkpoint(path: str | os.PathLike, kind: str | None = "gpnet") -> dict[str, Any]:
     """Read and check a checkpoint file (on the CPU).
 
+    ``kind``: the ``model_kind`` expected (:data:`MODEL_KINDS`; None: any).
+
     Raises:
-        FileFormatError: missing, unreadable, not a gpnet checkpoint, or another format version.
+        FileFormatError: missing, unreadable, not a gpnet checkpoint, another format version,
+            or a checkpoint of another model kind.
     """
     path = Path(path)
     if not path.is_file():
@@ -108,7 +120,27 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     for key in ("model_config", "model_state"):
         if key not in payload:
             raise FileFormatError(f"{path}: checkpoint lacks {key!r}")
+    check_model_kind(payload, kind, str(path))
     return payload
+
+
+def model_kind(payload: dict) -> str:
+    """The ``model_kind`` of a loaded checkpoint (``"gpnet"`` for files that predate the field)."""
+    return str(payload.get("model_kind", "gpnet"))
+
+
+_KIND_NAMES = {"gpnet": "GPNet", "graspnet6dof": "6-DOF-GraspNet-style (graspnet6dof)"}
+
+
+def check_model_kind(payload: dict, kind: str | None, where: str = "checkpoint") -> None:
+    """Raise a one-line :class:`FileFormatError` unless the checkpoint holds a ``kind`` network
+    (None: any kind)."""
+    found = model_kind(payload)
+    if kind is not None and found != kind:
+        use = "--graspnet6dof-checkpoint / --planner graspnet6dof" if found == "graspnet6dof" else \
+            "--checkpoint / --planner gpnet"
+        raise FileFormatError(f"{where}: a {_KIND_NAMES.get(found, repr(found))} checkpoint, not a "
+                              f"{_KIND_NAMES.get(kind, repr(kind))} one (use it with {use})")
 
 
 def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu"):
@@ -116,6 +148,7 @@ def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu"):
     from gpnet.model.network import GPNet, GPNetConfig
 
     payload = payload_or_path if isinstance(payload_or_path, dict) else load_checkpoint(payload_or_path)
+    check_model_kind(payload, "gpnet")
     model = GPNet(GPNetConfig.from_dict(payload["model_config"]))
     try:
         model.load_state_dict(payload["model_state"])

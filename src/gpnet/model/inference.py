@@ -13,7 +13,8 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    ``max_proposals`` = 10,000 when there are more), antipodal score, regressed centre and cos θ.
 3. ``scoring``: keep antipodal > 0.5, decode the grasp (contact ``p``, centre ``c``: the
    other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
-   :func:`decode_grasps`), drop widths >= 0.085 m, drop grasps whose closing axis
+   :func:`decode_grasps`), drop widths >= ``max_width`` (default: the ``gripper``'s
+   ``max_opening``), drop grasps whose closing axis
    ``p → c`` leaves the friction cone of the observed contact (``friction_cone_deg``, 30°:
    the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`,
    oriented by the view's camera when it is known (``camera_position``, a depth input) and
@@ -23,8 +24,8 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    distribution the grasp classifier was trained on), optionally give each decoded
    (contact, centre) pair ``pitch_samples`` more pitches besides the regressed one (the
    centres of equal bins of cos θ over [−1, 1]; the classifier then chooses among them and
-   NMS keeps more, differently approached grasps: with the shipped checkpoint 7 samples
-   give ~2.5x the grasps per view at a lower simulated success rate, so the default is 0),
+   NMS keeps more, differently approached grasps; with the shipped checkpoint they succeed
+   less often in simulation, so the default is 0),
    score every grasp with the grasp classifier, keep score >= ``score_threshold``, sort by
    score.  The original keeps >= 0.5; the
    shipped checkpoint's classifier also learnt from the network's own decoded grasps,
@@ -42,10 +43,8 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    there is the far finger behind the object, the main cause of object collisions.  When
    no grasp passes, all are kept instead, their scores multiplied by their unoccluded
    share (``1 − occluded``) and re-sorted, so a view with grasps never comes back empty
-   (``timings["num_occlusion_fallback"]`` is 1 then).  Measured with the shipped
-   checkpoint (GPNet protocol, the best 100 of each of 126 views of 70 bundled objects no
-   training saw): object collisions 180 → 65, successes 105 → 106, success@10 % 21.4 →
-   26.2 % and @100 % 22.2 → 26.7 %.
+   (``timings["num_occlusion_fallback"]`` is 1 then).  Its effect on the shipped
+   checkpoint's simulated success is in the README (``--max-occluded 1`` turns it off).
 5. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
    orientation is within 60° (symmetric distance of :mod:`gpnet.grasp`) of a better one.
 
@@ -67,6 +66,7 @@ from gpnet.config import StageConfig, require, require_non_negative, require_pos
 from gpnet.io.clouds import read_cloud
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
+from gpnet.gripper import DEFAULT_GRIPPER, as_gripper
 from gpnet.model.checkpoint import check_device, load_checkpoint, model_from_checkpoint, resolve_checkpoint
 from gpnet.model.network import GPNet, prepare_cloud
 from gpnet.model.proposals import proposal_pairs
@@ -77,7 +77,7 @@ class PredictConfig(StageConfig):
 
     antipodal_threshold: float = 0.5
     score_threshold: float = 0.2  # the original's 0.5 assumes a classifier trained on annotated grasps only
-    max_width: float = 0.085
+    max_width: float | None = None  # None: the gripper's max_opening
     max_proposals: int = 10000
     nms: bool = True
     nms_distance: float = 0.04
@@ -88,7 +88,7 @@ class PredictConfig(StageConfig):
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
-    gripper: str = "gpnet_box"   # a bundled gripper name or a gripper folder
+    gripper: str = DEFAULT_GRIPPER  # a bundled gripper name or a gripper folder
     pitch_samples: int = 0       # 0: the regressed pitch only; K: also K pitches, bin centres of cos θ ∈ [−1, 1]
     max_occluded: float = 0.2    # 1: off; drop grasps with more of a box than this in the view's shadow
 
@@ -96,7 +96,9 @@ class PredictConfig(StageConfig):
         owner = "PredictConfig"
         require(0.0 <= self.antipodal_threshold <= 1.0, owner, "antipodal_threshold must be in [0, 1]")
         require(0.0 <= self.score_threshold <= 1.0, owner, "score_threshold must be in [0, 1]")
-        require_positive(owner, max_width=self.max_width, max_proposals=self.max_proposals)
+        require_positive(owner, max_proposals=self.max_proposals)
+        if self.max_width is not None:
+            require_positive(owner, max_width=self.max_width)
         require_non_negative(owner, nms_distance=self.nms_distance, nms_angle_deg=self.nms_angle_deg,
                              max_grasps=self.max_grasps, approach_distance=self.approach_distance)
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
@@ -228,6 +230,8 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     ``camera_position (3,)`` (m, world) enables the occlusion check (``max_occluded``; in
     its fallback the scores are discounted, see the module docstring)."""
     config = config or PredictConfig()
+    gripper = as_gripper(config.gripper)  # its pads and palm (collision, occlusion) and its opening
+    max_width = gripper.max_opening if config.max_width is None else config.max_width
     timings = {} if timings is None else timings
     model.eval()
     dev = next(model.parameters()).device
@@ -253,7 +257,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     pi, centre, cos = pi[keep], model.decode_centres(anchors[ai[keep]], offsets[keep]), cos[keep]
     p = x[pi]
     width = 2.0 * (centre - p).norm(dim=-1)
-    ok = (width < config.max_width) & (width > 1e-4)
+    ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
         ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
@@ -274,9 +278,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     timings["num_above_threshold"] = len(grasps)
     occlusion = config.max_occluded < 1.0 and camera_position is not None
     if (config.collision_check or occlusion) and len(grasps):
-        from gpnet.gripper import load_gripper
-
-        gripper, cloud = load_gripper(config.gripper), x.double().cpu().numpy()
+        cloud = x.double().cpu().numpy()
     if config.collision_check and len(grasps):
         from gpnet.grasp.collision import collision_free
 

@@ -37,6 +37,7 @@ from torch import nn
 
 from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
+from gpnet.gripper import DEFAULT_MAX_OPENING
 from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
 from gpnet.model.backbone import BackbonePlan, PointNet2Backbone, shared_mlp
 from gpnet.model.heads import AntipodalHead, GraspHead, RegressionHead
@@ -81,7 +82,7 @@ class GPNetConfig(StageConfig):
     local_radius: float = 0.011
     local_points: int = 100
     local_candidates: int = 128
-    max_width: float = 0.085
+    max_width: float = DEFAULT_MAX_OPENING  # the grasp head sees contact → centre offsets / (max_width / 2)
     # heads
     embed_hidden: int = 64
     head_hidden: tuple[int, ...] = (256, 128)

@@ -19,6 +19,9 @@ from gpnet.io.outputs import OVERWRITE_HINT
 
 #: Network sizes: ``default`` (the original), ``compact`` (the shipped checkpoint's), ``tiny``.
 MODEL_PRESETS = ("default", "compact", "tiny")
+#: The ``model`` of :func:`train` that trains the 6-DOF-GraspNet-style baseline instead of
+#: GPNet (:mod:`gpnet.model.graspnet6dof`).
+GRASPNET6DOF = "graspnet6dof"
 #: What a training run folder holds (:mod:`gpnet.model.train`): a folder of only these is a run.
 RUN_ENTRIES = ("config.json", "metrics.csv", "checkpoints", "tensorboard")
 #: The image size a prepared object is rendered at for prediction: the dataset factory's
@@ -72,10 +75,27 @@ def run_folder(out: str | os.PathLike, overwrite: bool = False):
                          keep=holds("checkpoints/last.pt"))
 
 
+def run_model_kind(out: str | os.PathLike) -> str | None:
+    """The ``model_kind`` of the training run in ``out`` (``gpnet`` or ``graspnet6dof``, from
+    its ``config.json``; a GPNet run predates the field), or None when ``out`` holds no run."""
+    import json
+
+    path = Path(out) / "config.json"
+    if not path.is_file():
+        return None
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return str(saved.get("model_kind", "gpnet")) if isinstance(saved, dict) else None
+
+
 def train(data, out: str | os.PathLike, config=None, model=None, *, resume: bool = False, overwrite: bool = False,
           init: str | os.PathLike | None = None, device: str = "cpu", threads: int = 0, progress: bool = False,
           on_epoch: Callable[[dict], None] | None = None) -> dict[str, Any]:
-    """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects.
+    """Train GPNet (Adam, one view per step) with per-epoch validation on held-out objects,
+    or, with ``model="graspnet6dof"``, the 6-DOF-GraspNet-style baseline
+    (:func:`gpnet.model.graspnet6dof.train.train`).
 
     Args:
         data: a gpnet dataset folder, a folder of ``.npz`` training views
@@ -83,10 +103,13 @@ def train(data, out: str | os.PathLike, config=None, model=None, *, resume: bool
             a sequence of views.
         out: the run folder.
         config: :class:`gpnet.model.train.TrainConfig` (default: its defaults, the
-            original's recipe).
+            original's recipe); for graspnet6dof a
+            :class:`gpnet.model.graspnet6dof.train.GraspNet6DofTrainConfig`.
         model: a size preset (:data:`MODEL_PRESETS`) or a :class:`gpnet.model.network.GPNetConfig`;
             None: the run's own config on ``resume``, the checkpoint's with ``init``, else
-            ``default``.
+            ``default``.  ``"graspnet6dof"`` (:data:`GRASPNET6DOF`) or a
+            :class:`gpnet.model.graspnet6dof.network.GraspNet6DofConfig`: train that baseline
+            (a run in ``out`` of that kind is resumed as one whatever ``model`` says).
         resume: continue the run in ``out`` from ``out/checkpoints/last.pt``.
         overwrite: start a new run in ``out`` even when it holds a run or other files
             (they are replaced); not with ``resume``.
@@ -108,6 +131,15 @@ def train(data, out: str | os.PathLike, config=None, model=None, *, resume: bool
     if resume and overwrite:
         raise ConfigError("resume continues the run in out; overwrite replaces it: give one of them")
     _set_threads(threads)
+    if model == GRASPNET6DOF or type(model).__name__ == "GraspNet6DofConfig" or \
+            (resume and run_model_kind(out) == GRASPNET6DOF):
+        from gpnet.model.graspnet6dof.network import GraspNet6DofConfig
+        from gpnet.model.graspnet6dof.train import train as train_graspnet6dof
+
+        model_cfg = model if isinstance(model, GraspNet6DofConfig) and not resume else None
+        with run_folder(out, overwrite):
+            return train_graspnet6dof(data, out, config, model_cfg, resume=resume, device=device, progress=progress,
+                                      on_epoch=on_epoch, init=init)
     if isinstance(model, str):
         model_cfg = model_config(model)
     elif model is None or isinstance(model, GPNetConfig):

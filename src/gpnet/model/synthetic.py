@@ -12,10 +12,10 @@ from the dataset factory exists.  Each view is a dict in the training-batch form
 * GT grasps are antipodal pairs on opposite parallel faces (box) or diametrically
   opposite side points (cylinder), each with 9 pitches θ ∈ [0, π] built through
   :meth:`gpnet.grasp.Grasps.from_contacts`;
-* ``gt_success`` is an analytic rule, not physics: the width fits the gripper
-  (< 0.085 m), both contacts are at least 0.01 m above the table and the lowest fingertip
-  (0.024 m below the contact midpoint along the approach, ±0.011 m across the finger)
-  stays above the table.
+* ``gt_success`` is an analytic rule, not physics: the width fits the default gripper
+  (below its ``max_opening``), both contacts are at least 0.01 m above the table
+  and the lowest fingertip (half a finger pad's height below the contact midpoint along
+  the approach, half its width across the finger) stays above the table.
 
 All lengths in metres, world frame, float32 (points) / float64 (GT).
 """
@@ -25,11 +25,13 @@ from __future__ import annotations
 import numpy as np
 
 from gpnet.grasp import Grasps
+from gpnet.gripper import default_gripper
 
-MAX_OPENING = 0.085
+_GRIPPER = default_gripper()
+MAX_OPENING = _GRIPPER.max_opening
 PITCHES = np.linspace(0.0, np.pi, 9)
-FINGER_HALF_HEIGHT = 0.024
-FINGER_HALF_WIDTH = 0.011
+FINGER_HALF_HEIGHT = _GRIPPER.pad_half_height
+FINGER_HALF_WIDTH = _GRIPPER.pad_size[1] / 2.0
 
 
 def _yaw(angle: float) -> np.ndarray:

@@ -6,14 +6,10 @@ Methods (``ObjectConfig.decomposition``):
 ``"coacd"``  CoACD (``coacd.run_coacd``, collision-aware, cuts the mesh itself; the
              optional ``coacd`` dependency).
 ``"auto"``   ``AUTO_METHOD`` = CoACD, falling back to V-HACD when coacd is not
-             installed.  Measured with ``benchmarks/objects.py --compare`` (synthetic
-             glass, mug, bowl, pybullet random_urdfs 000/001; a 2-core box shared with
-             other jobs; two runs): mean volume IoU CoACD 0.76-0.82 vs V-HACD 0.58-0.59
-             at about 3x the time (15-27 s vs 5-9 s per mesh).  CoACD wins clearly on
-             thin walls, which V-HACD fills (glass 0.83 vs 0.41, mug 0.84-0.90 vs
-             0.48-0.55, bowl 0.77 vs 0.60), and ties on compact blobs (0.56-0.81 vs
-             0.65-0.79; CoACD's result varies between runs).  Decompositions are cached,
-             so quality wins.
+             installed.  CoACD follows the mesh more closely (volume IoU), clearly so
+             on thin walls, which V-HACD fills, at several times the time
+             (``benchmarks/objects.py --compare`` measures both); decompositions are
+             cached, so quality wins.
 ``"none"``   one part: the mesh itself (pybullet then collides with its convex hull).
 
 A mesh that is already convex -- no fold between adjacent faces deeper than

@@ -9,7 +9,7 @@ and the reason -- for what cannot:
 problem                   handling
 ========================  ==================================================================
 missing / not a file      rejected
-unknown suffix            rejected (supported: ``SUPPORTED_SUFFIXES``)
+unknown suffix            rejected (supported: ``MESH_SUFFIXES``)
 unreadable bytes          rejected ("cannot be read as <format> (...)"): an ``.stl`` must be
                           binary STL (size 84 + 50 x its triangle count) or ASCII STL text,
                           an ``.obj`` / ``.off`` text (UTF-8, or Latin-1 without control
@@ -50,7 +50,8 @@ import trimesh
 
 from gpnet.errors import MeshError
 
-SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
+#: The mesh file suffixes gpnet reads (every stage that looks for meshes uses this list).
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 # Relative tolerances (fractions of the bounding-box diagonal).
 _DEGENERATE_AREA = 1e-12  # a face whose area is below this x diagonal^2 is degenerate
@@ -74,8 +75,8 @@ def read_raw_mesh(path: str | Path) -> trimesh.Trimesh:
     if not path.is_file():
         raise _fail(path, "not a file")
     suffix = path.suffix.lower()
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise _fail(path, f"unsupported mesh format {suffix or '(no suffix)'!r}; supported: {', '.join(SUPPORTED_SUFFIXES)}")
+    if suffix not in MESH_SUFFIXES:
+        raise _fail(path, f"unsupported mesh format {suffix or '(no suffix)'!r}; supported: {', '.join(MESH_SUFFIXES)}")
     data = path.read_bytes()
     if not data.strip():
         raise _fail(path, "empty mesh (the file is empty)")

@@ -55,11 +55,12 @@ from gpnet.config import StageConfig, require, require_non_negative, require_pos
 from gpnet.errors import FileFormatError, GpnetError, MeshError
 from gpnet.io import atomic_directory, bytes_sha256, file_sha256, write_json
 from gpnet.objects.decompose import DECOMPOSITION_METHODS, decompose, is_convex
-from gpnet.objects.loading import SUPPORTED_SUFFIXES, load_obj_groups, read_raw_mesh, repair_mesh
+from gpnet.objects.loading import MESH_SUFFIXES, load_obj_groups, read_raw_mesh, repair_mesh
 from gpnet.objects.normalise import SCALE_POLICIES, NormalisationWarning, apply_similarity, normalise_mesh, transform_matrix
 from gpnet.objects.physics import mass_properties
 from gpnet.objects.repair import MAX_HAUSDORFF, MIN_IOU, VOXELS, RepairResult, repair_solid, union_meshes
 from gpnet.objects.urdf import obj_text, urdf_text
+from gpnet.parallel import parallel_map
 
 LAYOUT_VERSION = 1
 MESH_FILE, COLLISION_FILE, URDF_FILE, METADATA_FILE = "mesh.obj", "collision.obj", "object.urdf", "object.json"
@@ -403,7 +404,7 @@ def find_mesh_files(inputs: list[str | Path]) -> list[Path]:
     for item in inputs:
         item = Path(item)
         if item.is_dir():
-            found.extend(sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in SUPPORTED_SUFFIXES))
+            found.extend(sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in MESH_SUFFIXES))
         else:
             found.append(item)
     return found
@@ -454,7 +455,7 @@ def prepare_batch(
 
     Failures are yielded (never raised) so the batch goes on. Two sources mapping to
     the same object id: the later one fails with a message naming both. ``jobs`` > 1
-    uses a process pool.
+    uses a process pool (:func:`gpnet.parallel.parallel_map`).
     """
     config = config or ObjectConfig()
     ids = object_ids or [sanitise_object_id(Path(s).stem) for s in sources]
@@ -466,13 +467,5 @@ def prepare_batch(
             continue
         seen[oid] = str(source)
         tasks.append((str(source), str(out_root), config.to_dict(), oid, None if cache_dir is None else str(cache_dir), force))
-    if jobs <= 1 or len(tasks) <= 1:
-        for task in tasks:
-            yield prepare_one_item(*task)
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(prepare_one_item, *task) for task in tasks]
-        for future in as_completed(futures):
-            yield future.result()
+    for _, item in parallel_map(prepare_one_item, tasks, jobs if len(tasks) > 1 else 1):
+        yield item

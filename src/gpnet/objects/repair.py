@@ -322,7 +322,7 @@ def union_meshes(parts: list[trimesh.Trimesh]) -> tuple[trimesh.Trimesh, str]:
         union = trimesh.boolean.union(parts, engine="manifold")
         if union.is_watertight and union.volume > 0:
             return union, "union"
-    except Exception:  # manifold3d missing or failing: fall back to overlapping bodies
+    except Exception:  # manifold3d failing on these parts: fall back to overlapping bodies
         pass
     return trimesh.util.concatenate(parts), "concatenation"
 

@@ -16,12 +16,12 @@ from typing import Callable, Sequence
 
 from gpnet.errors import BatchError, ConfigError, MeshError
 from gpnet.io.outputs import OVERWRITE_HINT
+from gpnet.objects.loading import MESH_SUFFIXES
 
 #: Most objects one synthetic category may have, and the cost per object (2 cores).
 MAX_SYNTH_COUNT = 10_000
 SYNTH_SECONDS_PER_OBJECT = 0.3
 SYNTH_BYTES_PER_OBJECT = 300_000
-_MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
 
 
 def check_object_count(count: int, what: str = "count") -> None:
@@ -39,14 +39,14 @@ def objects_folder_is_own(folder: Path) -> bool:
     """A folder of prepared objects (and/or meshes): what this stage writes and resumes."""
     from gpnet.io.outputs import visible_entries
 
-    return all((e.is_dir() and (e / "object.json").is_file()) or (e.is_file() and e.suffix.lower() in _MESH_SUFFIXES)
+    return all((e.is_dir() and (e / "object.json").is_file()) or (e.is_file() and e.suffix.lower() in MESH_SUFFIXES)
                for e in visible_entries(folder))
 
 
 def _has_objects(folder: Path) -> bool:
     from gpnet.io.outputs import visible_entries
 
-    return any(e.is_dir() or e.suffix.lower() in _MESH_SUFFIXES for e in visible_entries(folder))
+    return any(e.is_dir() or e.suffix.lower() in MESH_SUFFIXES for e in visible_entries(folder))
 
 
 def check_objects_output(out: str | os.PathLike, overwrite: bool = False, hint: str = OVERWRITE_HINT) -> None:
@@ -103,7 +103,8 @@ def prepare_objects(inputs: str | os.PathLike | Sequence[str | os.PathLike], out
     """Prepare meshes into ``out``: repair, normalise, mass properties, convex parts, URDF.
 
     Args:
-        inputs: mesh files (OBJ, STL, PLY, OFF, GLB) and/or folders searched recursively.
+        inputs: mesh files (a suffix in :data:`gpnet.objects.loading.MESH_SUFFIXES`) and/or folders
+            searched recursively.
         out: the objects folder; one ``out/<object_id>/`` per object (mesh, convex
             parts, URDF, ``object.json``; see :mod:`gpnet.objects.prepare`).
         config: :class:`gpnet.objects.ObjectConfig` (default: its defaults).

@@ -8,7 +8,7 @@ z = 0 centred on the z axis, is in metres, and already meets the seed's size rul
 Object ``k`` of ``synthesize(category, count, seed)`` depends only on
 ``(category, seed, k)`` -- asking for more objects never changes the first ones.  Lathe
 shapes are revolved profiles (``trimesh.creation.revolve``); the mug handle is a swept
-tube united with the body by manifold3d (a concatenation when manifold3d is missing).
+tube united with the body by manifold3d (a concatenation should that union fail).
 
 Each generator also builds the object's convex decomposition from its construction
 (:func:`synthesize_objects`), so preparing a synthetic object needs no V-HACD/CoACD run:
@@ -250,7 +250,7 @@ def _tube_parts(tube: trimesh.Trimesh, rings: int, rings_per_part: int, sides: i
 def _union(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     try:
         return trimesh.boolean.union(meshes, engine="manifold")
-    except Exception:  # manifold3d missing: closed but overlapping bodies
+    except Exception:  # the union failing (not on the shapes made here): closed but overlapping bodies
         return trimesh.util.concatenate(meshes)
 
 

@@ -29,7 +29,6 @@ the same rays as the pybullet backend; depth is Cycles' Z pass (camera-frame Z, 
 
 from __future__ import annotations
 
-import atexit
 import collections
 import json
 import math
@@ -43,9 +42,10 @@ from pathlib import Path
 import numpy as np
 
 from gpnet.errors import GpnetError, InputError, MeshError, SetupError
+from gpnet.parallel import PerProcess
 from gpnet.render.camera import Camera
 from gpnet.render.config import RenderConfig
-from gpnet.render.scene import RenderScene, SceneBody
+from gpnet.render.scene import RenderScene, SceneBody, read_mesh_arrays
 
 BPY_VERSION = "5.0.1"
 ENV_PYTHON = "GPNET_BLENDER_PYTHON"
@@ -98,18 +98,6 @@ def _threads() -> int:
 
 
 # -- meshes ----------------------------------------------------------------------------------
-def _load_mesh(path: Path):
-    import trimesh
-
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for corrupt files
-        raise MeshError(f"cannot read the mesh {path}: {exc}") from None
-    if len(getattr(mesh, "faces", ())) == 0:
-        raise MeshError(f"the mesh {path} has no faces")
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
-
-
 def _floats(text: str | None, n: int, default, where: str) -> np.ndarray:
     if text is None:
         return np.asarray(default, dtype=np.float64)
@@ -154,7 +142,7 @@ def urdf_visual_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, tuple | None]:
             filename = shape.get("filename", "")
             if filename.startswith("package://") or not filename:
                 raise MeshError(f"{path}: cannot resolve the mesh {filename!r}")
-            vertices, faces = _load_mesh((path.parent / filename).resolve())
+            vertices, faces = read_mesh_arrays((path.parent / filename).resolve())
             vertices = vertices * _floats(shape.get("scale"), 3, (1, 1, 1), f"{path}: mesh scale")
         elif shape.tag == "box":
             m = trimesh.creation.box(extents=_floats(shape.get("size"), 3, None, f"{path}: box size"))
@@ -259,7 +247,7 @@ class BlenderWorker:
             if body.is_urdf:
                 vertices, faces, rgba = urdf_visual_mesh(body.path)
             else:
-                (vertices, faces), rgba = _load_mesh(body.path), None
+                (vertices, faces), rgba = read_mesh_arrays(body.path), None
             key = f"m{len(self._meshes)}_{self._requests}"
             path = request / f"{key}.npz"
             np.savez(path, vertices=vertices, faces=faces)
@@ -333,26 +321,13 @@ class BlenderWorker:
         self._cleanup()
 
 
-_WORKERS: dict[int, BlenderWorker] = {}
-
-
-def _close_workers() -> None:
-    worker = _WORKERS.pop(os.getpid(), None)
-    if worker is not None:
-        worker.close()
+_WORKERS: PerProcess[BlenderWorker] = PerProcess(BlenderWorker, healthy=BlenderWorker.alive)
 
 
 def blender_worker() -> BlenderWorker:
-    """This process's Blender worker (started on first use; forked children start their own)."""
-    pid = os.getpid()
-    worker = _WORKERS.get(pid)
-    if worker is not None and not worker.alive():
-        worker.close()
-        worker = None
-    if worker is None:
-        worker = _WORKERS[pid] = BlenderWorker()
-        atexit.register(_close_workers)
-    return worker
+    """This process's Blender worker (started on first use, again when it died; forked
+    children start their own)."""
+    return _WORKERS.get()
 
 
 def check_setup() -> None:

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from gpnet.errors import InputError
+from gpnet.grasp.frames import invert_transform
 
 #: OpenCV camera axes → OpenGL/Blender camera axes (and back: it is its own inverse).
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -321,17 +322,6 @@ def _points(points, name: str) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name}: expected points of shape (N, 3), got {arr.shape}")
     return arr
-
-
-def invert_transform(transform: np.ndarray) -> np.ndarray:
-    """Inverse of rigid ``(..., 4, 4)`` transforms (transpose the rotation)."""
-    t = np.asarray(transform, dtype=np.float64)
-    out = np.zeros_like(t)
-    rot_t = np.swapaxes(t[..., :3, :3], -1, -2)
-    out[..., :3, :3] = rot_t
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rot_t, t[..., :3, 3])
-    out[..., 3, 3] = 1.0
-    return out
 
 
 def transform_points(transform: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -171,26 +171,13 @@ def farthest_point_sampling(points, k: int, rng: np.random.Generator | None = No
     pts = _cloud(points, "farthest_point_sampling")
     n = pts.shape[0]
     _check_count(k, n, "farthest_point_sampling")
-    m = min(k, n)
-    chosen = np.empty(m, dtype=np.int64)
-    chosen[0] = 0 if rng is None else int(rng.integers(n))
-    # O(N) per step: update each point's squared distance to the chosen set.  Per-axis
-    # contiguous arrays and preallocated buffers keep each step to a few memory passes.
-    x, y, z = (np.ascontiguousarray(pts[:, i]) for i in range(3))
-    nearest = np.full(n, np.inf)
-    d2, tmp = np.empty(n), np.empty(n)
-    for i in range(1, m):
-        j = chosen[i - 1]
-        np.subtract(x, x[j], out=d2)
-        np.multiply(d2, d2, out=d2)
-        np.subtract(y, y[j], out=tmp)
-        np.multiply(tmp, tmp, out=tmp)
-        np.add(d2, tmp, out=d2)
-        np.subtract(z, z[j], out=tmp)
-        np.multiply(tmp, tmp, out=tmp)
-        np.add(d2, tmp, out=d2)
-        np.minimum(nearest, d2, out=nearest)
-        chosen[i] = int(np.argmax(nearest))
+    start = 0 if rng is None else int(rng.integers(n))
+    import torch
+
+    from gpnet.model.ops.farthest_point_sample import farthest_point_sample  # the one FPS (torch: on use)
+
+    cloud = torch.from_numpy(np.ascontiguousarray(pts))[None]                 # float64, (1, N, 3)
+    chosen = farthest_point_sample(cloud, min(k, n), torch.tensor([start]))[0].numpy()
     return _pad(chosen, k, n, rng)
 
 

@@ -23,7 +23,6 @@ Pixel ``(u, v)`` samples the ray through its centre (OpenCV pixel-centre coordin
 
 from __future__ import annotations
 
-import atexit
 import collections
 import dataclasses
 import os
@@ -32,10 +31,11 @@ from typing import Any
 import numpy as np
 
 from gpnet.errors import InputError, MeshError
+from gpnet.parallel import PerProcess
 from gpnet.render.camera import Camera
 from gpnet.render.config import RenderConfig
 from gpnet.render.noise import apply_depth_noise
-from gpnet.render.scene import RenderScene, SceneBody
+from gpnet.render.scene import RenderScene, SceneBody, read_mesh_arrays
 
 MASK_BACKGROUND = -1
 MASK_TABLE = -2
@@ -133,18 +133,6 @@ def _pose_matrix(position, quat_xyzw) -> np.ndarray:
     return t
 
 
-def _check_mesh_file(path) -> None:
-    """pybullet silently draws nothing for an unreadable mesh; check it once with trimesh."""
-    import trimesh
-
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for corrupt files
-        raise MeshError(f"cannot read the mesh {path}: {exc}") from None
-    if len(getattr(mesh, "faces", ())) == 0:
-        raise MeshError(f"the mesh {path} has no faces")
-
-
 class TinyRendererWorld:
     """A DIRECT pybullet world that draws :class:`RenderScene` s with the TinyRenderer."""
 
@@ -187,7 +175,7 @@ class TinyRendererWorld:
                     for link in range(-1, self.client.getNumJoints(uid)):
                         self.client.changeVisualShape(uid, link, rgbaColor=list(rgba))
             else:
-                _check_mesh_file(body.path)
+                read_mesh_arrays(body.path)  # pybullet silently draws nothing for an unreadable mesh
                 vis = self.client.createVisualShape(self._pb.GEOM_MESH, fileName=path, rgbaColor=list(rgba))
                 if vis < 0:
                     raise MeshError(f"pybullet could not load the mesh {path}")
@@ -267,24 +255,13 @@ class TinyRendererWorld:
         self.client.disconnect()
 
 
-_WORLDS: dict[int, TinyRendererWorld] = {}
-
-
-def _close_worlds() -> None:
-    # Disconnect before interpreter teardown: BulletClient.__del__ fails once pybullet is gone.
-    world = _WORLDS.pop(os.getpid(), None)
-    if world is not None:
-        world.close()
+# closed at exit, before interpreter teardown: BulletClient.__del__ fails once pybullet is gone
+_WORLDS: PerProcess[TinyRendererWorld] = PerProcess(TinyRendererWorld)
 
 
 def renderer_world() -> TinyRendererWorld:
     """This process's renderer world (created on first use; forked children get their own)."""
-    pid = os.getpid()
-    world = _WORLDS.get(pid)
-    if world is None:
-        world = _WORLDS[pid] = TinyRendererWorld()
-        atexit.register(_close_worlds)
-    return world
+    return _WORLDS.get()
 
 
 def render_view(scene: RenderScene, camera: Camera, config: RenderConfig | None = None, rng: np.random.Generator | None = None) -> View:

@@ -1,7 +1,7 @@
 """The render stage's façade: a prepared object → its scene pose → V rendered views.
 
-The scene pose (world ← object) comes from :func:`gpnet.sim.find_stable_poses` when that
-module imports; otherwise :func:`resting_on_bbox_face` (documented fallback).
+The scene pose (world ← object) is a stable pose from :func:`gpnet.sim.find_stable_poses`
+(``pose="sim"``), or :func:`resting_on_bbox_face` when asked for (``pose="bbox-face"``).
 """
 
 from __future__ import annotations
@@ -37,11 +37,10 @@ def _rotation_taking(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def resting_on_bbox_face(vertices) -> np.ndarray:
-    """Fallback scene pose ``(4, 4)`` world ← object: the object rests on one face of its
-    object-frame bounding box — the face giving the lowest vertex-centroid height (the
-    most stable of the six) — lifted to touch ``z = 0``, bbox centred on ``x = y = 0``.
-
-    No physics: this is used only when :mod:`gpnet.sim` is unavailable.
+    """A scene pose ``(4, 4)`` world ← object without physics: the object rests on one face
+    of its object-frame bounding box — the face giving the lowest vertex-centroid height
+    (the most stable of the six) — lifted to touch ``z = 0``, bbox centred on ``x = y = 0``
+    (``pose="bbox-face"`` of :func:`render_folder`).
     """
     v = np.asarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] == 0 or not np.all(np.isfinite(v)):

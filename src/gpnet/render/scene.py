@@ -11,11 +11,28 @@ from pathlib import Path
 
 import numpy as np
 
-from gpnet.errors import InputError
+from gpnet.errors import InputError, MeshError
 from gpnet.render.camera import as_transform
 
-MESH_SUFFIXES = (".obj", ".stl")
+#: The files a scene body may be: OBJ/STL meshes and URDFs (what the renderers draw; the mesh
+#: formats gpnet ingests are :data:`gpnet.objects.loading.MESH_SUFFIXES`).
+BODY_MESH_SUFFIXES = (".obj", ".stl")
 URDF_SUFFIXES = (".urdf",)
+
+
+def read_mesh_arrays(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(V, 3)`` float64 and faces ``(F, 3)`` int64 of a body's mesh file, as it is
+    (no processing); a :class:`MeshError` when it cannot be read or has no faces (a
+    renderer would silently draw nothing)."""
+    import trimesh
+
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for corrupt files
+        raise MeshError(f"cannot read the mesh {path}: {exc}") from None
+    if len(getattr(mesh, "faces", ())) == 0:
+        raise MeshError(f"the mesh {path} has no faces")
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -32,7 +49,7 @@ class SceneBody:
 
     def __post_init__(self) -> None:
         path = Path(self.path)
-        if path.suffix.lower() not in MESH_SUFFIXES + URDF_SUFFIXES:
+        if path.suffix.lower() not in BODY_MESH_SUFFIXES + URDF_SUFFIXES:
             raise InputError(f"SceneBody: {path} is not an .obj, .stl or .urdf file")
         if not path.is_file():
             raise InputError(f"SceneBody: {path} does not exist")

@@ -24,7 +24,7 @@ import numpy as np
 
 from gpnet.errors import InputError, MeshError
 from gpnet.grasp import Grasps
-from gpnet.gripper import GripperSpec, load_gripper
+from gpnet.gripper import GripperSpec, as_gripper
 from gpnet.quality.force_closure import inside_friction_cone
 from gpnet.sampling.config import SamplingConfig
 from gpnet.sampling.convex_union import ConvexUnion
@@ -317,7 +317,7 @@ def sample_candidates(mesh, config: SamplingConfig, rng: np.random.Generator, ob
         consecutive candidates per kept pair, with ``contacts``, ``normals`` (outward),
         ``widths`` and ``groups`` (the pair's index among the kept pairs) set.
     """
-    gripper = load_gripper() if gripper is None else gripper
+    gripper = as_gripper(gripper)
     gamma = config.friction if config.friction is not None else (0.5 if friction is None else float(friction))
     max_width = gripper.max_opening if config.max_width is None else min(config.max_width, gripper.max_opening)
     pose = np.eye(4) if object_pose is None else np.asarray(object_pose, dtype=np.float64)

@@ -183,15 +183,8 @@ def exit_points(mesh, origins, directions, engine: str = "auto", max_crossings: 
     for _ in range(max_crossings):
         if active.size == 0:
             break
-        o, d = origins[active], directions[active]
-        start = travelled[active] + offset
-        faces = _first_faces(mesh, o + start[:, None] * d, d, engine)
-        hit = faces >= 0
-        # the distance from the true origin, in float64, on the hit face's plane; grazing
-        # faces (n·d = 0) or rounding at the previous hit: step on from where we are
-        t = _plane_distance(mesh, faces, o, d)
-        t = np.where(hit & np.isfinite(t) & (t > travelled[active]), t, start)
-        facing = np.einsum("ij,ij->i", normals[np.maximum(faces, 0)], d)
+        faces, hit, t, facing = _next_crossing(mesh, normals, origins[active], directions[active], travelled[active],
+                                               offset, engine)
         exiting = hit & (facing > 0)
         entering = hit & (facing < 0)
         if winding:
@@ -206,6 +199,21 @@ def exit_points(mesh, origins, directions, engine: str = "auto", max_crossings: 
         active = active[hit & ~done]
     points = np.where(np.isfinite(out_t)[:, None], origins + np.where(np.isfinite(out_t), out_t, 0.0)[:, None] * directions, np.nan)
     return out_faces, points, out_t
+
+
+def _next_crossing(mesh, normals, o, d, travelled, offset: float, engine: str):
+    """One marching step of rays ``o + t·d`` already ``travelled`` along: the next face hit
+    past ``travelled + offset`` (``faces``, -1: none; ``hit``), its float64 distance ``t``
+    from the true origin and ``facing`` = ``n·d`` of that face (> 0: an exit)."""
+    start = travelled + offset
+    faces = _first_faces(mesh, o + start[:, None] * d, d, engine)
+    hit = faces >= 0
+    # the distance from the true origin, in float64, on the hit face's plane; grazing
+    # faces (n·d = 0) or rounding at the previous hit: step on from where we are
+    t = _plane_distance(mesh, faces, o, d)
+    t = np.where(hit & np.isfinite(t) & (t > travelled), t, start)
+    facing = np.einsum("ij,ij->i", normals[np.maximum(faces, 0)], d)
+    return faces, hit, t, facing
 
 
 def depth_behind(mesh, points, directions, engine: str = "auto", max_crossings: int = 64) -> np.ndarray:
@@ -232,13 +240,8 @@ def depth_behind(mesh, points, directions, engine: str = "auto", max_crossings: 
     for _ in range(max_crossings):
         if active.size == 0:
             break
-        o, d = origins[active], directions[active]
-        start = travelled[active] + offset
-        faces = _first_faces(mesh, o + start[:, None] * d, d, engine)
-        hit = faces >= 0
-        t = _plane_distance(mesh, faces, o, d)
-        t = np.where(hit & np.isfinite(t) & (t > travelled[active]), t, start)
-        facing = np.einsum("ij,ij->i", normals[np.maximum(faces, 0)], d)
+        _, hit, t, facing = _next_crossing(mesh, normals, origins[active], directions[active], travelled[active],
+                                           offset, engine)
         depth[active] += (hit & (facing > 0)).astype(np.int64) - (hit & (facing < 0)).astype(np.int64)
         travelled[active] = t
         active = active[hit]

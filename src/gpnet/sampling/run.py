@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from gpnet.errors import ConfigError, FileFormatError, GpnetError, MeshError
+from gpnet.gripper import DEFAULT_GRIPPER, load_gripper
 
 #: How the solid is sampled: ``auto`` (the union of convex groups when ``mesh.obj`` is a
 #: convex decomposition, else the mesh), ``mesh`` or ``parts``.
@@ -162,7 +163,7 @@ def check_sample_output(out: str | os.PathLike) -> None:
 
 
 def sample(object_dir: str | os.PathLike, out: str | os.PathLike | None = None, config=None, *, seed: int = 0,
-           gripper: str = "gpnet_box", solid: str = "auto",
+           gripper: str = DEFAULT_GRIPPER, solid: str = "auto",
            progress: Callable[[int, int], None] | None = None) -> SampleResult:
     """Sample antipodal grasp candidates of one object and score them with Ferrari–Canny ε.
 
@@ -181,7 +182,6 @@ def sample(object_dir: str | os.PathLike, out: str | os.PathLike | None = None, 
     Returns:
         :class:`SampleResult`.
     """
-    from gpnet.gripper import load_gripper
     from gpnet.quality import ferrari_canny
     from gpnet.sampling import SamplingConfig, sample_candidates
 

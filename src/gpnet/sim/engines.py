@@ -36,7 +36,6 @@ a one-line :class:`~gpnet.errors.ConfigError` naming the choices.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import importlib
 import os
 import tempfile
@@ -48,8 +47,9 @@ import numpy as np
 from gpnet.config import StageConfig
 from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.grasp import Grasps
+from gpnet.gripper import as_gripper
 from gpnet.sim.gpnet_protocol import GpnetProtocolConfig, GpnetStatus
-from gpnet.sim.outcomes import Outcome, TrialResults
+from gpnet.sim.outcomes import Outcome, OutcomeCodes, TrialResults
 from gpnet.sim.seed_protocol import SeedTrialConfig
 
 
@@ -147,19 +147,6 @@ def _world_grasps(target: SimTarget, grasps: Grasps, pose: np.ndarray) -> Grasps
 
 
 # ------------------------------------------------------------------ protocols
-def _gripper(gripper: Any):
-    """A :class:`~gpnet.gripper.GripperSpec` from a spec, a bundled name / folder, or None (the default)."""
-    from gpnet.gripper import GripperSpec, load_gripper
-
-    if gripper is None:
-        return load_gripper()
-    if isinstance(gripper, (str, os.PathLike)):
-        return load_gripper(gripper)
-    if not isinstance(gripper, GripperSpec):
-        raise InputError(f"gripper must be a GripperSpec, a bundled name or a folder, got {type(gripper).__name__}")
-    return gripper
-
-
 def _run_seed(fn: Callable, target: SimTarget, grasps: Grasps, config, gripper, seed, progress,
               engine_config=None) -> TrialResults:
     if target.is_mesh:
@@ -167,7 +154,7 @@ def _run_seed(fn: Callable, target: SimTarget, grasps: Grasps, config, gripper, 
                          "not a mesh used as it is")
     prepared, pose = target.loaded()
     options = {} if engine_config is None else {"engine_config": engine_config}
-    result = fn(prepared, pose, _world_grasps(target, grasps, pose), _gripper(gripper), config, seed, **options)
+    result = fn(prepared, pose, _world_grasps(target, grasps, pose), as_gripper(gripper), config, seed, **options)
     if progress is not None:
         progress(len(grasps))
     return result
@@ -193,7 +180,7 @@ class ProtocolSpec:
 
     Attributes:
         name: the protocol's name (a key of :data:`PROTOCOLS`).
-        outcomes: the ``IntEnum`` of its outcome codes (members have ``.label``).
+        outcomes: its outcome codes (a :class:`~gpnet.sim.outcomes.OutcomeCodes`; ``.label``: the name).
         success: the member meaning success.
         config_type: its config dataclass (defaults: the protocol's own).
         accepts_mesh: whether a mesh used as it is can be a target.
@@ -202,8 +189,8 @@ class ProtocolSpec:
     """
 
     name: str
-    outcomes: type[enum.IntEnum]
-    success: enum.IntEnum
+    outcomes: type[OutcomeCodes]
+    success: OutcomeCodes
     config_type: type[StageConfig]
     accepts_mesh: bool
     run: Callable[..., TrialResults]

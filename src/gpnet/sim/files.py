@@ -28,6 +28,7 @@ import numpy as np
 
 from gpnet.errors import GpnetError
 from gpnet.evaluate.topk import SIM_TOP_K_RULE
+from gpnet.gripper import DEFAULT_GRIPPER
 from gpnet.sim.engines import DEFAULT_ENGINE
 
 #: The success@k levels (percent) reported.
@@ -186,7 +187,7 @@ class SimulateResult:
 
 def simulate_grasps(grasps: str | os.PathLike | Mapping[str, Any], objects: str | os.PathLike, *,
                     protocol: str = "gpnet", engine: str = DEFAULT_ENGINE, jobs: int = 1,
-                    out: str | os.PathLike | None = None, fresh_worlds: bool = False, gripper: str = "gpnet_box",
+                    out: str | os.PathLike | None = None, fresh_worlds: bool = False, gripper: str = DEFAULT_GRIPPER,
                     scene_seed: int = 0, pose: str = "auto", top_k_rule: str = SIM_TOP_K_RULE,
                     scene_poses: Mapping[str, np.ndarray] | None = None,
                     progress: Callable[[int, int], None] | None = None) -> SimulateResult:

@@ -85,7 +85,6 @@ Units: metres, seconds, kilograms; poses in the object/world frame (plane ``z = 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 import os
 import shutil
@@ -99,7 +98,7 @@ from gpnet.config import StageConfig, require, require_positive
 from gpnet.errors import InputError
 from gpnet.grasp import CentreConvention, Grasps
 from gpnet.sim.gpnet_object import GPNET_MASS_PER_VOLUME, GpnetObject, load_gpnet_object, write_gpnet_object_urdf
-from gpnet.sim.outcomes import TrialResults
+from gpnet.sim.outcomes import OutcomeCodes, TrialResults
 from gpnet.sim.world import direct_client, import_pybullet, raw_call
 
 #: The original simulator's gripper body (URDF), shipped as package data.
@@ -114,7 +113,23 @@ _DRIVEN_JOINTS = _VIRTUAL_JOINTS + _FINGER_LINKS
 _FINGER_JOINT_OFFSET = 0.0415
 
 
-class GpnetStatus(enum.IntEnum):
+def _open_width(urdf: Path) -> float:
+    """The distance (m) between the pads' inner faces with the finger joints at 0, read from
+    the gripper's URDF (the +X finger joint's origin less half its pad's box), rounded to the
+    micrometre the URDF's lengths are written in."""
+    import xml.etree.ElementTree as ElementTree
+
+    robot = ElementTree.parse(urdf).getroot()
+    joint = robot.find("joint[@name='finger_pos_x_joint']")
+    pad = robot.find(f"link[@name='{joint.find('child').get('link')}']/collision/geometry/box")
+    return round(2.0 * (float(joint.find("origin").get("xyz").split()[0]) - float(pad.get("size").split()[0]) / 2.0), 6)
+
+
+#: The original gripper's full opening (m), from ``grippers/gpnet_original/gripper.urdf``.
+GPNET_GRIPPER_OPENING = _open_width(GPNET_GRIPPER_URDF)
+
+
+class GpnetStatus(OutcomeCodes):
     """GPNet's simulator status codes (its own numbering)."""
 
     SUCCESS = 0
@@ -124,10 +139,6 @@ class GpnetStatus(enum.IntEnum):
     INCORRECT_CONTACT = 4  # defined by the original, never returned by it (nor here)
     FALLEN = 5
     TIMEOUT = 6
-
-    @property
-    def label(self) -> str:
-        return self.name.lower()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +153,8 @@ class GpnetProtocolConfig(StageConfig):
         mass_per_volume: kg per m³ of mesh volume (the object's mass).
         collision_depth: m; a contact deeper than this after one step is a collision.
         reach_depth: m; closing stops once a pad contact is deeper than this.
-        max_opening: m; openings tried are ``max_opening − k · opening_step`` in (0, max_opening).
+        max_opening: m; openings tried are ``max_opening − k · opening_step`` in (0, max_opening)
+            (default: the gripper's full opening, :data:`GPNET_GRIPPER_OPENING`).
         opening_step: m.
         settle_tolerance: pad pose change (m and quaternion units) below which a closing
             sub-phase has settled.
@@ -169,7 +181,7 @@ class GpnetProtocolConfig(StageConfig):
     mass_per_volume: float = GPNET_MASS_PER_VOLUME
     collision_depth: float = 0.002
     reach_depth: float = 0.003
-    max_opening: float = 0.085
+    max_opening: float = GPNET_GRIPPER_OPENING
     opening_step: float = 0.001
     settle_tolerance: float = 1e-4
     lift_height: float = 0.05
@@ -195,8 +207,8 @@ class GpnetProtocolConfig(StageConfig):
             require(isinstance(value, int) and not isinstance(value, bool) and value >= 1, owner,
                     f"{name} must be an integer >= 1, got {value!r}")
         require(self.opening_step < self.max_opening, owner, "opening_step must be smaller than max_opening")
-        require(self.max_opening / 2 <= _FINGER_JOINT_OFFSET + 0.001 + 1e-12, owner,
-                f"max_opening must be <= {2 * (_FINGER_JOINT_OFFSET + 0.001):.3f} m (the gripper's)")
+        require(self.max_opening <= GPNET_GRIPPER_OPENING + 1e-12, owner,
+                f"max_opening must be <= {GPNET_GRIPPER_OPENING} m (the gripper's)")
         for name in ("deterministic_pairs", "reuse_world"):
             require(isinstance(getattr(self, name), bool), owner, f"{name} must be true or false")
 

@@ -38,8 +38,9 @@ from __future__ import annotations
 import numpy as np
 
 from gpnet.errors import ConfigError
+from gpnet.grasp.frames import invert_transform
 from gpnet.gripper import GripperSpec
-from gpnet.sim.world import World, invert_pose, pose_tuple, raw_call
+from gpnet.sim.world import World, pose_tuple, raw_call
 
 #: gear-constraint correction (fraction of the position error fixed per step)
 _GEAR_ERP = 0.8
@@ -78,7 +79,7 @@ class GripperBody:
         # pybullet's link index of a joint's child is the joint index
         self.fingers = list(self.joints)
         # the constraint acts on the inertial frame; express the gripper frame in it
-        to_link = invert_pose(world.inertial_offset(self.body))
+        to_link = invert_transform(world.inertial_offset(self.body))
         parent_position, parent_orientation = pose_tuple(to_link)
         target_position, target_orientation = pose_tuple(pose)
         self.constraint = c.createConstraint(

@@ -54,7 +54,7 @@ import numpy as np
 
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps
-from gpnet.grasp.frames import matrix_to_quaternion
+from gpnet.grasp.frames import invert_transform, matrix_to_quaternion
 from gpnet.gripper import GripperSpec
 from gpnet.sim.gripper_body import mean_contact_points
 from gpnet.sim.mjcf import (FINGER_BODIES, GRIPPER_BODY, OBJECT_BODY, TARGET_BODY, MujocoModelConfig,
@@ -62,7 +62,6 @@ from gpnet.sim.mjcf import (FINGER_BODIES, GRIPPER_BODY, OBJECT_BODY, TARGET_BOD
 from gpnet.sim.outcomes import Outcome, TrialResults
 from gpnet.sim.seed_protocol import (SeedTrialConfig, approach_offsets, contact_mismatch, gripper_poses,
                                      shake_trajectory)
-from gpnet.sim.world import invert_pose
 
 #: seconds the object rests on the plane before the start state is saved (soft contacts
 #: sink it by a fraction of a millimetre)
@@ -73,13 +72,10 @@ BATCH = 256
 
 
 def _mujoco():
-    try:
-        import mujoco
-        import mujoco.rollout  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - mujoco is a core dependency
-        from gpnet.errors import ConfigError
+    """The mujoco module (imported on first use), with its rollout extension."""
+    import mujoco
+    import mujoco.rollout  # noqa: F401
 
-        raise ConfigError(f"the mujoco engine needs the mujoco package ({exc})") from None
     return mujoco
 
 
@@ -173,7 +169,7 @@ class MujocoSeedRunner:
         self.start_state = np.empty(self.nstate)
         mujoco.mj_getState(m, d, self.start_state, self.state_spec)
         self.object_start = self._body_pose(self.object_body)
-        self.object_start_inverse = invert_pose(self.object_start)
+        self.object_start_inverse = invert_transform(self.object_start)
         self._qpos_at = 1  # the state vector: time, qpos, qvel, act, ...
         self._qvel_at = 1 + m.nq
         self.control_spec = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
@@ -350,7 +346,7 @@ class MujocoSeedRunner:
     def _object_in_gripper(self) -> np.ndarray:
         """``(3,)`` the object's centre of mass in the gripper frame (m), after :meth:`_load`."""
         com = np.asarray(self.data.xipos[self.object_body])
-        return (invert_pose(self._body_pose(self.gripper_body)) @ np.append(com, 1.0))[:3]
+        return (invert_transform(self._body_pose(self.gripper_body)) @ np.append(com, 1.0))[:3]
 
     # ----------------------------------------------------------------- trials
     def run(self, grasps: Grasps) -> TrialResults:
@@ -400,7 +396,7 @@ class MujocoSeedRunner:
                 continue
             contacts[i] = mean_contact_points(list(zip(points, forces)))
             moved = self._body_pose(self.object_body) @ self.object_start_inverse
-            to_gripper = invert_pose(self._body_pose(self.gripper_body)) @ moved
+            to_gripper = invert_transform(self._body_pose(self.gripper_body)) @ moved
             candidate = grasps.contacts[i] @ to_gripper[:3, :3].T + to_gripper[:3, 3]
             if contact_mismatch(candidate, opening[i], float(grasps.widths[i]), self.spec.pad_size,
                                 cfg.contact_tolerance, cfg.width_tolerance):

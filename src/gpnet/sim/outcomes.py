@@ -36,7 +36,16 @@ import numpy as np
 from gpnet.errors import InputError
 
 
-class Outcome(enum.IntEnum):
+class OutcomeCodes(enum.IntEnum):
+    """Base of a protocol's outcome codes: each code's name in tables is its :attr:`label`."""
+
+    @property
+    def label(self) -> str:
+        """Lower-case name used in tables (``"collided_ground"``)."""
+        return self.name.lower()
+
+
+class Outcome(OutcomeCodes):
     """Outcome of one seed-protocol grasp trial (see the module docstring)."""
 
     SUCCESS = 0
@@ -47,11 +56,6 @@ class Outcome(enum.IntEnum):
     SLIPPED = 5
     DROPPED = 6
     UNSTABLE = 7
-
-    @property
-    def label(self) -> str:
-        """Lower-case name used in tables (``"collided_ground"``)."""
-        return self.name.lower()
 
 
 #: The array columns of :class:`TrialResults`, in order.

@@ -11,9 +11,8 @@ single call would produce identically:
   so a split at run boundaries changes nothing.  A worker process keeps the last mesh's
   :class:`~gpnet.sim.gpnet_object.GpnetObject`, so the runs of one mesh read it once.
 
-The pool forks where the platform can (workers start in milliseconds; the parent holds no
-pybullet client, and DIRECT clients run no threads) and spawns elsewhere.  With
-``jobs=1`` everything runs in the calling process, batch after batch.
+The pool is :func:`gpnet.parallel.parallel_map`'s.  With ``jobs=1`` everything runs in the
+calling process, batch after batch.
 """
 
 from __future__ import annotations
@@ -39,14 +38,6 @@ class TrialBatch:
             raise InputError(f"TrialBatch: target must be a SimTarget, got {type(self.target).__name__}")
         if not isinstance(self.grasps, Grasps):
             raise InputError(f"TrialBatch: grasps must be a gpnet.grasp.Grasps, got {type(self.grasps).__name__}")
-
-
-def pool_context():
-    """The multiprocessing context of the runner's pool: fork where it exists, else spawn."""
-    import multiprocessing
-
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def work_units(batches: Mapping[Hashable, TrialBatch], protocol: str, config) -> list[tuple[Hashable, int, int]]:
@@ -118,23 +109,17 @@ def run_batches(batches: Mapping[Hashable, TrialBatch], protocol: str = "seed", 
                                 engine_config=engine_config)
         return out
 
-    import concurrent.futures as futures
+    from gpnet.parallel import parallel_map
 
     units = work_units(batches, protocol, config)
+    tasks = [(batches[key].target, batches[key].grasps[start:stop], protocol, engine, config, gripper, seed,
+              engine_config) for key, start, stop in units]
     parts: dict[tuple[Hashable, int], TrialResults] = {}
-    with futures.ProcessPoolExecutor(max_workers=jobs, mp_context=pool_context()) as pool:
-        pending = {pool.submit(_run_unit, batches[key].target, batches[key].grasps[start:stop], protocol, engine,
-                               config, gripper, seed, engine_config): (key, start) for key, start, stop in units}
-        try:
-            for future in futures.as_completed(pending):
-                unit = pending[future]
-                parts[unit] = future.result()
-                if advance is not None:
-                    advance(len(parts[unit]))
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+    for index, result in parallel_map(_run_unit, tasks, jobs):
+        key, start, _ = units[index]
+        parts[(key, start)] = result
+        if advance is not None:
+            advance(len(result))
     starts: dict[Hashable, list[int]] = {key: [] for key in batches}
     for key, start, _ in units:
         starts[key].append(start)

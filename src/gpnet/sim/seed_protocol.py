@@ -55,13 +55,12 @@ Steps of one trial (the first that fails decides the :class:`~gpnet.sim.outcomes
 At every step, a non-finite or exploding velocity (above ``max_linear_velocity`` /
 ``max_angular_velocity``) of the object or the gripper ends the trial as ``UNSTABLE``.
 
-Cost: pybullet's ``stepSimulation`` takes about 85 % of a trial (measured on
-``benchmarks/sim.py --protocol seed``), almost all of it in the 50 solver iterations; the
-per-step Python work is kept small without changing a single number (queries bound to the
-client once, one contact query for both fingers, the opening taken from the symmetrised
-joint position, the approach sweep moving only the gripper's base).  Fewer iterations or
-no SAT contact features would be 1.4–1.6× faster but change some outcomes, so they are not
-used.
+Cost: pybullet's ``stepSimulation`` takes most of a trial (``benchmarks/sim.py --protocol
+seed`` measures it), almost all of it in the 50 solver iterations; the per-step Python work
+is kept small without changing a single number (queries bound to the client once, one
+contact query for both fingers, the opening taken from the symmetrised joint position, the
+approach sweep moving only the gripper's base).  Fewer iterations or no SAT contact
+features would be faster but change some outcomes, so they are not used.
 """
 
 from __future__ import annotations
@@ -74,11 +73,11 @@ import numpy as np
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
 from gpnet.errors import InputError
-from gpnet.grasp import Grasps
+from gpnet.grasp import Grasps, invert_transform
 from gpnet.gripper import GripperSpec
 from gpnet.sim.gripper_body import GripperBody, contact_arrays, mean_contact_points
 from gpnet.sim.outcomes import Outcome, TrialResults
-from gpnet.sim.world import World, invert_pose, pose_tuples, raw_call
+from gpnet.sim.world import World, pose_tuples, raw_call
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,7 +248,7 @@ class SeedTrialRunner:
         self.world = World(seed=int(rng.integers(2**31)), time_step=self.config.time_step,
                            solver_iterations=self.config.solver_iterations, erp=self.config.erp)
         self.object = self.world.add_object(prepared, scene_pose)
-        self.object_start_inverse = invert_pose(self.world.pose(self.object))
+        self.object_start_inverse = invert_transform(self.world.pose(self.object))
         self.gripper = GripperBody(self.world, gripper, hold_force=self.config.hold_force,
                                    gear_force=self.config.gear_force)
         self.start = self.world.save()
@@ -344,7 +343,7 @@ class SeedTrialRunner:
         # 4. compare with the candidate, carried along with the object since the spawn
         record["contacts"][...] = mean_contact_points(contact_arrays(found))
         moved = world.pose(obj) @ self.object_start_inverse
-        to_gripper = invert_pose(gripper.pose()) @ moved
+        to_gripper = invert_transform(gripper.pose()) @ moved
         candidate_local = candidate @ to_gripper[:3, :3].T + to_gripper[:3, 3]
         if contact_mismatch(candidate_local, record["opening"], width, self.spec.pad_size,
                             cfg.contact_tolerance, cfg.width_tolerance):
@@ -387,7 +386,7 @@ class SeedTrialRunner:
     def _object_in_gripper(self) -> np.ndarray:
         """``(3,)`` the object's centre of mass in the gripper frame (m)."""
         com, _ = self.world.client.getBasePositionAndOrientation(self.object)
-        return (invert_pose(self.gripper.pose()) @ np.append(com, 1.0))[:3]
+        return (invert_transform(self.gripper.pose()) @ np.append(com, 1.0))[:3]
 
 
 def simulate_seed(prepared: Any, scene_pose, grasps: Grasps, gripper: GripperSpec,

@@ -49,7 +49,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from gpnet.errors import InputError, MeshError
-from gpnet.grasp.frames import matrix_to_quaternion
+from gpnet.grasp.frames import invert_transform, matrix_to_quaternion
 
 
 @functools.lru_cache(maxsize=1)
@@ -167,15 +167,6 @@ def pose_tuples(matrices) -> tuple[np.ndarray, np.ndarray]:
     return m[:, :3, 3].copy(), quaternions[:, [1, 2, 3, 0]]
 
 
-def invert_pose(matrix) -> np.ndarray:
-    """Inverse of a rigid ``(4, 4)`` transform."""
-    m = np.asarray(matrix, dtype=np.float64)
-    out = np.eye(4)
-    out[:3, :3] = m[:3, :3].T
-    out[:3, 3] = -m[:3, :3].T @ m[:3, 3]
-    return out
-
-
 class World:
     """One pybullet world: a static plane at ``z = 0`` plus the bodies added to it.
 
@@ -254,7 +245,7 @@ class World:
             raise MeshError(f"{path}: pybullet cannot load this URDF ({exc})") from None
         info = self.client.getDynamicsInfo(body, -1)
         self._inertial[body] = pose_matrix(info[3], info[4])
-        self._inertial_inverse[body] = invert_pose(self._inertial[body])
+        self._inertial_inverse[body] = invert_transform(self._inertial[body])
         if pose is not None:
             self.set_pose(body, pose)
         return body
@@ -277,7 +268,7 @@ class World:
         """``(4, 4)`` world ← base link frame of ``body``."""
         position, orientation = self._base_pose(body)
         inverse = self._inertial_inverse.get(body)
-        return pose_matrix(position, orientation) @ (invert_pose(np.eye(4)) if inverse is None else inverse)
+        return pose_matrix(position, orientation) @ (invert_transform(np.eye(4)) if inverse is None else inverse)
 
     def velocity(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """Linear ``(3,)`` (m/s, of the centre of mass) and angular ``(3,)`` (rad/s) velocity."""

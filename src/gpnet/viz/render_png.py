@@ -15,7 +15,7 @@ import numpy as np
 
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps
-from gpnet.gripper import GripperSpec, load_gripper
+from gpnet.gripper import GripperSpec, as_gripper
 from gpnet.io import atomic_write_bytes
 from gpnet.viz.markers import SEGMENTS_PER_MARKER, marker_segments, score_colours
 
@@ -88,7 +88,7 @@ def render_grasps_png(path: str | os.PathLike, grasps: Grasps, colours: np.ndarr
 
     if mesh is None and points is None and len(grasps) == 0:
         raise InputError("render_grasps_png: nothing to draw (no mesh, no points, no grasps)")
-    gripper = gripper or load_gripper()
+    gripper = as_gripper(gripper)
     shown = slice(0, max(0, int(max_grasps)))
     # by default the colour scale spans the drawn grasps' scores, not all of them
     colours = score_colours(grasps.scores[shown]) if colours is None else np.asarray(colours, dtype=np.float64)[shown]

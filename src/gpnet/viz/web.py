@@ -14,7 +14,7 @@ import numpy as np
 
 from gpnet.errors import GpnetError, InputError
 from gpnet.grasp import Grasps
-from gpnet.gripper import GripperSpec, load_gripper
+from gpnet.gripper import GripperSpec, as_gripper
 from gpnet.viz.markers import SEGMENTS_PER_MARKER, marker_segments, score_colours
 
 
@@ -46,7 +46,7 @@ def build_scene(server: Any, grasps: Grasps, colours: np.ndarray | None = None, 
     ``environment_map`` keeps viser's default HDRI lighting; it is off by default because
     building it costs tens of seconds on software WebGL (headless or remote browsers).
     """
-    gripper = gripper or load_gripper()
+    gripper = as_gripper(gripper)
     colours = score_colours(grasps.scores) if colours is None else np.asarray(colours, dtype=np.float64)
     if colours.shape != (len(grasps), 3):
         raise InputError(f"viewer: colours must be ({len(grasps)}, 3), got {colours.shape}")

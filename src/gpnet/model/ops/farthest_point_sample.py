@@ -1,4 +1,5 @@
-"""Farthest point sampling (FPS), batched over clouds."""
+"""Farthest point sampling (FPS), batched over clouds: the one FPS of the package
+(:func:`gpnet.render.farthest_point_sampling` is its single-cloud numpy front end)."""
 
 from __future__ import annotations
 
@@ -6,18 +7,20 @@ import numpy as np
 import torch
 
 
-def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
+def farthest_point_sample(xyz: torch.Tensor, npoint: int, start: torch.Tensor | None = None) -> torch.Tensor:
     """Indices of ``npoint`` farthest-point samples of each cloud.
 
     The iteration over ``npoint`` is sequential by nature; each step is vectorised over the
     batch and the points, and costs four tensor ops: the squared distance to the newest
     sample is one batched product of augmented coordinates (``[x, |x|², 1] · [−2c, 1, |c|²]``)
     instead of a subtraction and a reduction over the size-3 axis.  Like the original CUDA kernel it
-    starts at index 0 and picks the lowest index on ties, so the result is deterministic.
+    starts at index 0 (unless ``start`` says otherwise) and picks the lowest index on ties, so the
+    result is deterministic.
 
     Args:
         xyz: ``(B, N, 3)`` float points (any unit).
         npoint: number of samples, ``1 <= npoint <= N``.
+        start: ``(B,)`` int64 index of each cloud's first sample (default 0).
     Returns:
         ``(B, npoint)`` int64 indices into ``N``.
     """
@@ -30,7 +33,12 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     points_aug = torch.cat([xyz, sq, ones], -1).transpose(1, 2).contiguous()  # (B, 5, N)
     centres_aug = torch.cat([-2.0 * xyz, ones, sq], -1)  # (B, N, 5)
     nearest = torch.full((b, 1, n), float("inf"), dtype=xyz.dtype, device=xyz.device)
-    last = torch.zeros(b, 1, 1, dtype=torch.long, device=xyz.device)
+    if start is None:
+        last = torch.zeros(b, 1, 1, dtype=torch.long, device=xyz.device)
+    else:
+        last = torch.as_tensor(start, dtype=torch.long, device=xyz.device).reshape(b, 1, 1)
+        if bool(((last < 0) | (last >= n)).any()):
+            raise ValueError(f"farthest_point_sample: start indices must be in [0, {n})")
     chosen = [last.view(b)]
     for _ in range(1, npoint):
         centre = torch.gather(centres_aug, 1, last.expand(b, 1, 5))  # (B, 1, 5)
