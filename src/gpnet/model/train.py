@@ -582,6 +582,10 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
                                                            f"loss {sums[0] / sums[len(_LOSS_TERMS)]:.3f}")
             sums = _all_sum(sums, d)
             n_steps = max(sums[len(_LOSS_TERMS)], 1)
+            if d.main:  # the epoch's training survives a failure in validation (resume goes on from here)
+                save_checkpoint(ckpt_dir / "last.pt", model, {
+                    "optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step, "best": best,
+                    "history": history, "train_config": config.to_dict()}, {"metrics": {}, "data": data_desc})
             val = _all_sum(evaluate_views(model, source, val_idx[d.rank::d.world], config, d.device, config.seed), d)
             row = {"epoch": epoch + 1, "steps": step, "seconds": round(time.time() - t0, 3),
                    "skipped_views": int(sums[-1])}
