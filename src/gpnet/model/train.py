@@ -280,7 +280,8 @@ def _step_loss(module, model: GPNet, x, st, config: TrainConfig, plan: BackboneP
     return terms, (anti, offsets, cos, grasp[:grasp.shape[0] - d])
 
 
-def _confusion(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None) -> np.ndarray:
+def confusion(logits: torch.Tensor, labels: torch.Tensor, weight: torch.Tensor | None = None) -> np.ndarray:
+    """``[tp, fp, tn, fn]`` (weighted counts) of logits ``> 0`` against labels ``> 0.5``."""
     pred = logits > 0
     true = labels > 0.5
     w = torch.ones_like(labels) if weight is None else weight
@@ -316,7 +317,7 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
             has = pos & st.prop_cos_mask.any(1)
             cos_err = closest_cos_error(cos[has], st.prop_cos[has], st.prop_cos_mask[has]).sqrt()
             out += np.concatenate([[1.0], [float(terms[k]) for k in _LOSS_TERMS],
-                                   _confusion(anti, st.prop_label), _confusion(grasp, st.grasp_label, st.grasp_weight),
+                                   confusion(anti, st.prop_label), confusion(grasp, st.grasp_label, st.grasp_weight),
                                    [float(centre_err.sum()), float(cos_err.sum()), float(pos.sum()),
                                     float(has.sum())]])
     model.train(was_training)
@@ -416,9 +417,9 @@ def _versions() -> dict[str, str]:
             "python": platform.python_version()}
 
 
-def _write_metrics_csv(path: Path, history: list[dict]) -> None:
+def _write_metrics_csv(path: Path, history: list[dict], columns: Sequence[str] = METRIC_COLUMNS) -> None:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=METRIC_COLUMNS, extrasaction="ignore")
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
     w.writeheader()
     for row in history:
         w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})

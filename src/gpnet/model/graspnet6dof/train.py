@@ -32,13 +32,10 @@ process (no DDP).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import json
 import math
 import os
-import platform
 import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -46,11 +43,10 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import torch
 
-from gpnet import __version__
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
 from gpnet.errors import ConfigError, GpnetError, InputError
 from gpnet.grasp import Grasps
-from gpnet.io import atomic_write_text, file_sha256, write_json
+from gpnet.io import file_sha256, write_json
 from gpnet.model.augment import rotate_view, yaw_matrix
 from gpnet.model.batch import as_view, object_ids_of, open_source
 from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
@@ -58,6 +54,8 @@ from gpnet.model.graspnet6dof.losses import sample_step_grasps, step_loss, view_
 from gpnet.model.graspnet6dof.network import (MODEL_KIND, GraspNet6Dof, GraspNet6DofConfig, nearest_rotations,
                                                prepare_cloud)
 from gpnet.model.train import LR_SCHEDULES, learning_rate, split_objects
+from gpnet.model.train import _progress, _versions, confusion as _confusion
+from gpnet.model.train import _write_metrics_csv as write_metrics_csv
 
 METRIC_COLUMNS = (
     "epoch", "steps", "seconds", "skipped_views",
@@ -150,12 +148,6 @@ def _step_inputs(model: GraspNet6Dof, view, config: GraspNet6DofTrainConfig, rng
     return x.to(device), sample_step_grasps(grasps, success, rng, config), (grasps, success)
 
 
-def _confusion(logits: torch.Tensor, labels: torch.Tensor) -> np.ndarray:
-    pred, true = logits > 0, labels > 0.5
-    return np.array([float((pred & true).sum()), float((pred & ~true).sum()), float((~pred & ~true).sum()),
-                     float((~pred & true).sum())])
-
-
 @torch.no_grad()
 def sample_success(model: GraspNet6Dof, points: torch.Tensor, grasps, success: np.ndarray, n: int,
                    seed: int) -> tuple[float, float]:
@@ -224,18 +216,8 @@ def validation_metrics(sums: np.ndarray) -> dict[str, float]:
 
 
 # ---------------------------------------------------------------------------- run folder
-def _versions() -> dict[str, str]:
-    return {"gpnet": __version__, "torch": torch.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
-
-
 def _write_metrics_csv(path: Path, history: list[dict]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=METRIC_COLUMNS, extrasaction="ignore")
-    w.writeheader()
-    for row in history:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    atomic_write_text(path, buf.getvalue())
+    write_metrics_csv(path, history, METRIC_COLUMNS)
 
 
 def _check_resume(saved: dict, model_config: GraspNet6DofConfig, config: GraspNet6DofTrainConfig, data: str) -> None:
@@ -400,27 +382,6 @@ def train(data, out: str | os.PathLike, config: GraspNet6DofTrainConfig | None =
             if on_epoch is not None:
                 on_epoch(row)
     return row
-
-
-class _NoProgress:
-    enabled = False
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-
-def _progress(enabled: bool):
-    if not enabled:
-        return _NoProgress()
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    p = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                 TimeElapsedColumn())
-    p.enabled = True
-    return p
 
 
 __all__ = ["GraspNet6DofTrainConfig", "METRIC_COLUMNS", "evaluate_views", "sample_success", "train",
