@@ -436,14 +436,14 @@ def _tensorboard(folder: Path):
 
 def _check_resume_config(saved: dict, model_config: GPNetConfig, config: TrainConfig, data: str) -> None:
     if GPNetConfig.from_dict(saved["model"]) != model_config:
-        raise ConfigError("--resume: the model config differs from the run's config.json")
+        raise ConfigError("resume: the model config differs from the run's config.json")
     old = TrainConfig.from_dict(saved["train"])
     changed = [f.name for f in dataclasses.fields(TrainConfig)
                if getattr(old, f.name) != getattr(config, f.name) and f.name not in TrainConfig.RESUMABLE_CHANGES]
     if changed:
-        raise ConfigError(f"--resume: setting(s) {', '.join(changed)} differ from the run's config.json")
+        raise ConfigError(f"resume: setting(s) {', '.join(changed)} differ from the run's config.json")
     if saved.get("data") != data:
-        raise ConfigError(f"--resume: data {data!r} differs from the run's {saved.get('data')!r}")
+        raise ConfigError(f"resume: data {data!r} differs from the run's {saved.get('data')!r}")
 
 
 # ---------------------------------------------------------------------------- train
@@ -475,7 +475,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
     saved = None
     if resume:
         if not (out / "config.json").is_file() or not (ckpt_dir / "last.pt").is_file():
-            raise GpnetError(f"--resume: {out} holds no run to resume (no config.json / checkpoints/last.pt)")
+            raise GpnetError(f"resume: {out} holds no run to resume (no config.json / checkpoints/last.pt)")
         saved = json.loads((out / "config.json").read_text())
         model_config = model_config or GPNetConfig.from_dict(saved["model"])
         _check_resume_config(saved, model_config, config, data_desc)
@@ -486,7 +486,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
         init_payload = load_checkpoint(init)
         init_config = GPNetConfig.from_dict(init_payload["model_config"])
         if model_config is not None and model_config != init_config:
-            raise ConfigError(f"--init {init}: the checkpoint's model config differs from the requested one "
+            raise ConfigError(f"init {init}: the checkpoint's model config differs from the requested one "
                               "(leave the model size out to take the checkpoint's)")
         model_config = init_config
         init_desc = {"path": str(init), "sha256": file_sha256(init)}
