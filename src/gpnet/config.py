@@ -114,6 +114,14 @@ class StageConfig:
         return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
+def deep_tuples(data: Any) -> Any:
+    """A config mapping with nested lists (as JSON gives them back) turned into tuples, for
+    ``from_dict`` of configs whose fields are nested tuples."""
+    def deep(v):
+        return tuple(deep(x) for x in v) if isinstance(v, (list, tuple)) else v
+    return {k: deep(v) for k, v in data.items()} if isinstance(data, dict) else data
+
+
 def require(condition: bool, owner: str, message: str) -> None:
     """Raise ``ConfigError('owner: message')`` unless ``condition`` holds."""
     if not condition:

@@ -40,8 +40,10 @@ MODEL_KINDS = ("gpnet", "graspnet6dof")
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_compact.pt"
 
 
-def resolve_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
-    """The checkpoint file to load: ``checkpoint``, or :data:`DEFAULT_CHECKPOINT` when None.
+def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Path | None = None,
+                       missing: str | None = None) -> Path:
+    """The checkpoint file to load: ``checkpoint``, or ``default`` (:data:`DEFAULT_CHECKPOINT`)
+    when None; ``missing`` is the message when that default is not shipped.
 
     Raises:
         FileFormatError: the named file does not exist.
@@ -52,10 +54,11 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
         if not path.is_file():
             raise FileFormatError(f"{path}: no such checkpoint file")
         return path
-    if not DEFAULT_CHECKPOINT.is_file():
-        raise GpnetError(f"no shipped checkpoint at {DEFAULT_CHECKPOINT}; pass --checkpoint FILE "
+    default = DEFAULT_CHECKPOINT if default is None else default
+    if not default.is_file():
+        raise GpnetError(missing or f"no shipped checkpoint at {default}; pass --checkpoint FILE "
                          "(train one with `gpnet train`)")
-    return DEFAULT_CHECKPOINT
+    return default
 
 
 def _plain(value):

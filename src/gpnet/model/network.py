@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from gpnet.config import StageConfig, require, require_positive
+from gpnet.config import StageConfig, deep_tuples, require, require_positive
 from gpnet.errors import InputError
 from gpnet.gripper import DEFAULT_MAX_OPENING
 from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
@@ -116,11 +116,7 @@ class GPNetConfig(StageConfig):
     @classmethod
     def from_dict(cls, data):
         """As :meth:`StageConfig.from_dict`, with nested lists (from JSON) turned into tuples."""
-        def deep_tuple(v):
-            return tuple(deep_tuple(x) for x in v) if isinstance(v, (list, tuple)) else v
-        if isinstance(data, dict):
-            data = {k: deep_tuple(v) for k, v in data.items()}
-        return super().from_dict(data)
+        return super().from_dict(deep_tuples(data))
 
     @property
     def anchor_radius(self) -> float:

@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
-from gpnet.errors import FileFormatError, GpnetError
+from gpnet.errors import FileFormatError
 from gpnet.gripper import DEFAULT_GRIPPER
 from gpnet.grasp import Grasps
 from gpnet.model.checkpoint import check_device, load_checkpoint
@@ -95,15 +95,11 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
         FileFormatError: the named file does not exist.
         GpnetError: none is named and none is shipped (one line naming the missing file).
     """
-    if checkpoint is not None:
-        path = Path(checkpoint)
-        if not path.is_file():
-            raise FileFormatError(f"{path}: no such checkpoint file")
-        return path
-    if not DEFAULT_CHECKPOINT.is_file():
-        raise GpnetError(f"no graspnet6dof checkpoint: {DEFAULT_CHECKPOINT} is not shipped yet; pass "
-                         "--graspnet6dof-checkpoint FILE (train one with `gpnet train --model graspnet6dof`)")
-    return DEFAULT_CHECKPOINT
+    from gpnet.model.checkpoint import resolve_checkpoint as resolve
+
+    return resolve(checkpoint, DEFAULT_CHECKPOINT,
+                   f"no graspnet6dof checkpoint: {DEFAULT_CHECKPOINT} is not shipped yet; pass "
+                   "--graspnet6dof-checkpoint FILE (train one with `gpnet train --model graspnet6dof`)")
 
 
 def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu") -> GraspNet6Dof:
