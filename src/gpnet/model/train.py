@@ -147,6 +147,16 @@ class TrainConfig(StageConfig):
 LR_SCHEDULES = ("constant", "cosine")
 
 
+def optimizer_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, lr: float) -> float:
+    """Backpropagate ``loss`` and take one optimiser step at learning rate ``lr``; returns ``lr``."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    optimizer.step()
+    return lr
+
+
 def learning_rate(config: TrainConfig, step: int, total_steps: int) -> float:
     """The learning rate of optimiser step ``step`` (0-based) of a run of ``total_steps``."""
     if config.lr_schedule == "constant" or total_steps <= 1:
@@ -569,12 +579,7 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
                 if x is None:
                     raise InputError("no training view has enough points for the network")
                 terms, _ = _step_loss(ddp, model, x, st, config, plan)
-                optimizer.zero_grad(set_to_none=True)
-                terms["total"].backward()
-                lr = learning_rate(config, step, total_steps)
-                for group in optimizer.param_groups:
-                    group["lr"] = lr
-                optimizer.step()
+                lr = optimizer_step(optimizer, terms["total"], learning_rate(config, step, total_steps))
                 step += 1
                 sums[:len(_LOSS_TERMS)] += [float(terms[k].detach()) for k in _LOSS_TERMS]
                 sums[len(_LOSS_TERMS)] += 1

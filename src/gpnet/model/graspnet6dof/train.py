@@ -53,7 +53,7 @@ from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoin
 from gpnet.model.graspnet6dof.losses import sample_step_grasps, step_loss, view_grasps, near_any
 from gpnet.model.graspnet6dof.network import (MODEL_KIND, GraspNet6Dof, GraspNet6DofConfig, nearest_rotations,
                                                prepare_cloud)
-from gpnet.model.train import LR_SCHEDULES, learning_rate, split_objects
+from gpnet.model.train import LR_SCHEDULES, learning_rate, optimizer_step, split_objects
 from gpnet.model.train import _progress, _versions, confusion as _confusion
 from gpnet.model.train import _write_metrics_csv as write_metrics_csv
 
@@ -348,12 +348,7 @@ def train(data, out: str | os.PathLike, config: GraspNet6DofTrainConfig | None =
                 terms = step_loss(model, x, grasps, config.kl_weight, config.evaluator_weight,
                                   torch.Generator().manual_seed(int(np.random.default_rng([config.seed, epoch, s, 2])
                                                                     .integers(2 ** 31))))
-                optimizer.zero_grad(set_to_none=True)
-                terms["total"].backward()
-                lr = learning_rate(config, step, total_steps)
-                for group in optimizer.param_groups:
-                    group["lr"] = lr
-                optimizer.step()
+                lr = optimizer_step(optimizer, terms["total"], learning_rate(config, step, total_steps))
                 step += 1
                 sums[:len(_TERMS)] += [float(terms[k].detach()) for k in _TERMS]
                 sums[len(_TERMS)] += 1
