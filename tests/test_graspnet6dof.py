@@ -264,6 +264,42 @@ def test_train_command_round_trip(tmp_path, capsys):
     assert err.startswith("error:") and err.count("\n") == 1 and "not a GPNet one" in err
 
 
+def test_training_resumes_as_the_uninterrupted_run_and_names_its_arguments(tmp_path):
+    """The shared epoch loop (gpnet.model.loop) on the baseline: a run stopped after one epoch
+    and resumed gives the uninterrupted run's rows and weights; refusals name the library's
+    arguments, not the CLI's flags."""
+    from gpnet.errors import ConfigError
+    from gpnet.model.checkpoint import load_checkpoint
+    from gpnet.model.graspnet6dof.train import train
+    from gpnet.model.loop import RunExistsError
+    from gpnet.model.synthetic import synthetic_views
+
+    views = synthetic_views(2, 2, seed=0, num_points=400)
+    cfg = dict(lr=1e-3, val_fraction=0.5, vae_grasps=16, eval_grasps=32, val_samples=8, yaw_augmentation=True)
+    train(views, tmp_path / "full", GraspNet6DofTrainConfig(epochs=2, **cfg), TINY)
+    train(views, tmp_path / "part", GraspNet6DofTrainConfig(epochs=1, **cfg), TINY)
+    with pytest.raises(RunExistsError, match="already holds a run; pass resume=True"):
+        train(views, tmp_path / "part", GraspNet6DofTrainConfig(epochs=2, **cfg), TINY)
+    train(views, tmp_path / "part", GraspNet6DofTrainConfig(epochs=2, **cfg), resume=True)
+
+    def rows(run):  # metrics.csv without the wall-clock column
+        lines = [line.split(",") for line in (run / "metrics.csv").read_text().splitlines()]
+        keep = [i for i, name in enumerate(lines[0]) if name != "seconds"]
+        return [[cells[i] for i in keep] for cells in lines]
+
+    assert rows(tmp_path / "part") == rows(tmp_path / "full") and len(rows(tmp_path / "full")) == 3
+    a, b = (load_checkpoint(tmp_path / r / "checkpoints" / "last.pt", kind="graspnet6dof") for r in ("full", "part"))
+    assert all(torch.equal(a["model_state"][k], b["model_state"][k]) for k in a["model_state"])
+    assert a["train_state"]["step"] == b["train_state"]["step"] == 4
+    with pytest.raises(ConfigError, match=r"^resume: setting\(s\) lr differ"):
+        train(views, tmp_path / "part", GraspNet6DofTrainConfig(epochs=3, **{**cfg, "lr": 1e-2}), resume=True)
+    with pytest.raises(GpnetError, match=r"^resume: .* holds no run to resume"):
+        train(views, tmp_path / "nothing", GraspNet6DofTrainConfig(epochs=1, **cfg), resume=True)
+    with pytest.raises(ConfigError, match=r"^init .*: the checkpoint's model config differs"):
+        train(views, tmp_path / "other", GraspNet6DofTrainConfig(epochs=1, **cfg), GraspNet6DofConfig(),
+              init=tmp_path / "full" / "checkpoints" / "last.pt")
+
+
 def _cloud_file(tmp_path):
     path = tmp_path / "cloud.npy"
     np.save(path, synthetic_view(4, num_points=600)["points"])

@@ -16,6 +16,7 @@ import torch
 from gpnet.errors import ConfigError, FileFormatError, GpnetError
 from gpnet.model.batch import NpzViewFolder, TrainingView, open_source, write_view_npz
 from gpnet.model.checkpoint import FORMAT_VERSION, load_checkpoint, model_from_checkpoint, save_checkpoint
+from gpnet.model.loop import RunExistsError
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
 from gpnet.model.synthetic import synthetic_view, synthetic_views
 from gpnet.model.train import TrainConfig, split_objects, train
@@ -77,8 +78,9 @@ def test_resume_continues_the_same_run(tmp_path, views):
     cfg = dict(val_fraction=0.5, **FAST)
     full = train(views, tmp_path / "full", TrainConfig(epochs=2, **cfg), TINY)
     train(views, tmp_path / "part", TrainConfig(epochs=1, **cfg), TINY)
-    with pytest.raises(GpnetError, match="--resume"):
+    with pytest.raises(RunExistsError, match=r"already holds a run; pass resume=True") as refused:
         train(views, tmp_path / "part", TrainConfig(epochs=2, **cfg), TINY)
+    assert "--" not in str(refused.value) and refused.value.out == tmp_path / "part"  # the library's words
     resumed = train(views, tmp_path / "part", TrainConfig(epochs=2, **cfg), resume=True)
     assert resumed["train_total"] == full["train_total"] and resumed["val_total"] == full["val_total"]
     a = load_checkpoint(tmp_path / "full" / "checkpoints" / "last.pt")["model_state"]
@@ -91,6 +93,17 @@ def test_resume_continues_the_same_run(tmp_path, views):
         train(views, tmp_path / "part", TrainConfig(epochs=3, **{**cfg, "lr": 1e-2}), resume=True)
     with pytest.raises(GpnetError, match="no run to resume"):
         train(views, tmp_path / "nothing", TrainConfig(epochs=1, **cfg), resume=True)
+
+
+def test_a_cosine_run_resumes(tmp_path, views):
+    """The scheduled learning rate enters the optimiser's state: it must be a plain float,
+    or last.pt cannot be read back (torch.load(weights_only=True)) and resume fails."""
+    cfg = dict(val_fraction=0.5, lr_schedule="cosine", **FAST)
+    train(views, tmp_path / "run", TrainConfig(epochs=1, **cfg), TINY)
+    state = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=True)["train_state"]["optimizer"]
+    assert all(type(g["lr"]) is float for g in state["param_groups"])
+    row = train(views, tmp_path / "run", TrainConfig(epochs=2, **cfg), resume=True)
+    assert row["epoch"] == 2 and 0 < row["lr"] < 1e-3
 
 
 def test_checkpoint_round_trip_reproduces_outputs_exactly(tmp_path):
@@ -148,7 +161,7 @@ def test_npz_view_folder_round_trip_and_bad_files(tmp_path, views):
         open_source("synthetic:zero")
 
 
-def test_cli_train_on_npz_folder_and_resume(tmp_path, views):
+def test_cli_train_on_npz_folder_and_resume(tmp_path, views, capsys):
     from gpnet.cli.main import main
 
     for i, v in enumerate(views):
@@ -158,7 +171,10 @@ def test_cli_train_on_npz_folder_and_resume(tmp_path, views):
     assert main(args + ["--epochs", "1"]) == 0
     assert main(args + ["--epochs", "2", "--resume"]) == 0
     assert len(_csv(tmp_path / "run" / "metrics.csv")) == 2
+    capsys.readouterr()
     assert main(args + ["--epochs", "2"]) == 1  # already a run there: clear error, exit 1
+    err = capsys.readouterr().err  # the CLI relays the library's refusal in its flags
+    assert "already holds a run; pass --resume to continue it or choose a new --out" in err and "resume=True" not in err
     assert main(["train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "r2")]) == 1
     assert main(["train", "--data", "synthetic:2", "--out", str(tmp_path / "r3"), "--device", "gpu0"]) == 1
 

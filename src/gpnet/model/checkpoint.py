@@ -40,6 +40,16 @@ MODEL_KINDS = ("gpnet", "graspnet6dof")
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_compact.pt"
 
 
+class NoCheckpointError(GpnetError):
+    """No checkpoint was named and the default one, ``path``, is not there; a front end that
+    spells the argument otherwise (the CLI's ``--checkpoint``) re-words it from ``path``."""
+
+    def __init__(self, path: Path, message: str | None = None):
+        self.path = path
+        super().__init__(message or f"no shipped checkpoint at {path}; pass checkpoint=FILE "
+                         "(train one with `gpnet train`)")
+
+
 def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Path | None = None,
                        missing: str | None = None) -> Path:
     """The checkpoint file to load: ``checkpoint``, or ``default`` (:data:`DEFAULT_CHECKPOINT`)
@@ -47,7 +57,7 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Pat
 
     Raises:
         FileFormatError: the named file does not exist.
-        GpnetError: no checkpoint is named and this install ships none (one line).
+        NoCheckpointError: no checkpoint is named and this install ships none (one line).
     """
     if checkpoint is not None:
         path = Path(checkpoint)
@@ -56,8 +66,7 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Pat
         return path
     default = DEFAULT_CHECKPOINT if default is None else default
     if not default.is_file():
-        raise GpnetError(missing or f"no shipped checkpoint at {default}; pass --checkpoint FILE "
-                         "(train one with `gpnet train`)")
+        raise NoCheckpointError(default, missing)
     return default
 
 
@@ -140,10 +149,8 @@ def check_model_kind(payload: dict, kind: str | None, where: str = "checkpoint")
     (None: any kind)."""
     found = model_kind(payload)
     if kind is not None and found != kind:
-        use = "--graspnet6dof-checkpoint / --planner graspnet6dof" if found == "graspnet6dof" else \
-            "--checkpoint / --planner gpnet"
         raise FileFormatError(f"{where}: a {_KIND_NAMES.get(found, repr(found))} checkpoint, not a "
-                              f"{_KIND_NAMES.get(kind, repr(kind))} one (use it with {use})")
+                              f"{_KIND_NAMES.get(kind, repr(kind))} one (it is for the {found!r} planner)")
 
 
 def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu"):

@@ -35,32 +35,31 @@ view about the world Z axis (:mod:`gpnet.model.augment`; the cache stays valid);
 Several processes: run the same command under ``torchrun --nproc_per_node N``; each rank
 takes every N-th view of the epoch order (padded so that all ranks take equally many
 steps), gradients are averaged by DDP (gloo on CPU, NCCL on CUDA), rank 0 writes files.
+
+The run folder's set-up and resume and the epoch loop are shared with the 6-DOF baseline's
+trainer (:mod:`gpnet.model.loop`); this module brings GPNet's step on one view and its
+validation.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
-import json
 import os
-import platform
-import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
 
-from gpnet import __version__
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
 from gpnet.data.labels import LabelConfig, view_targets
-from gpnet.errors import ConfigError, GpnetError, InputError
-from gpnet.io import atomic_write_text, file_sha256, write_json
-from gpnet.model.batch import as_view, object_ids_of, open_source
-from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
+from gpnet.errors import ConfigError, InputError
+from gpnet.model.batch import as_view
+from gpnet.model.checkpoint import check_device
 from gpnet.model.augment import rotate_view, yaw_matrix
 from gpnet.model.backbone import BackbonePlan
+from gpnet.model.loop import (LR_SCHEDULES, Dist, Run, evaluating, init_distributed, learning_rate, run_epochs,
+                              set_up_run, split_objects, validation_inputs)
 from gpnet.model.losses import OFFSET_LOSSES, closest_cos_error, decoded_grasp_labels, gpnet_loss, sample_step_targets
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
 
@@ -142,87 +141,6 @@ class TrainConfig(StageConfig):
 
     # settings that may change when a run is resumed
     RESUMABLE_CHANGES = ("epochs", "max_val_views", "inference_val_views", "checkpoint_every", "cache_geometry")
-
-
-LR_SCHEDULES = ("constant", "cosine")
-
-
-def optimizer_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, lr: float) -> float:
-    """Backpropagate ``loss`` and take one optimiser step at learning rate ``lr``; returns ``lr``."""
-    optimizer.zero_grad(set_to_none=True)
-    loss.backward()
-    for group in optimizer.param_groups:
-        group["lr"] = lr
-    optimizer.step()
-    return lr
-
-
-def learning_rate(config: TrainConfig, step: int, total_steps: int) -> float:
-    """The learning rate of optimiser step ``step`` (0-based) of a run of ``total_steps``."""
-    if config.lr_schedule == "constant" or total_steps <= 1:
-        return config.lr
-    t = min(max(step / (total_steps - 1), 0.0), 1.0)
-    low = config.lr * config.lr_min_fraction
-    return low + (config.lr - low) * 0.5 * (1.0 + np.cos(np.pi * t))
-
-
-# ---------------------------------------------------------------------------- distributed
-@dataclasses.dataclass(frozen=True)
-class _Dist:
-    rank: int = 0
-    world: int = 1
-    device: torch.device = torch.device("cpu")
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def _init_distributed(device: str) -> _Dist:
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    dev = torch.device(device)
-    if world <= 1:
-        return _Dist(0, 1, dev)
-    import torch.distributed as dist
-
-    rank = int(os.environ["RANK"])
-    if dev.type == "cuda":
-        local = int(os.environ.get("LOCAL_RANK", rank))
-        dev = torch.device("cuda", local)
-        torch.cuda.set_device(dev)
-    if not dist.is_initialized():
-        dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
-    return _Dist(rank, world, dev)
-
-
-def _all_sum(values: np.ndarray, d: _Dist) -> np.ndarray:
-    if d.world <= 1:
-        return values
-    import torch.distributed as dist
-
-    t = torch.as_tensor(values, dtype=torch.float64, device=d.device if d.device.type == "cuda" else "cpu")
-    dist.all_reduce(t)
-    return t.cpu().numpy()
-
-
-def _barrier(d: _Dist) -> None:
-    if d.world > 1:
-        import torch.distributed as dist
-
-        dist.barrier()
-
-
-# ---------------------------------------------------------------------------- data split
-def split_objects(object_ids: Sequence[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
-    """Held-out validation objects: a seeded ``val_fraction`` of the distinct ids (at least one
-    when there are two or more objects and the fraction is positive)."""
-    ids = sorted(set(object_ids))
-    if val_fraction <= 0 or len(ids) < 2:
-        return ids, []
-    n_val = min(len(ids) - 1, max(1, int(round(val_fraction * len(ids)))))
-    perm = np.random.default_rng([seed, 7]).permutation(len(ids))
-    val = sorted(ids[i] for i in perm[:n_val])
-    return [i for i in ids if i not in set(val)], val
 
 
 # ---------------------------------------------------------------------------- one view
@@ -312,15 +230,12 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
     grasp confusion (4), centre error sum, cos error sum, n positives, n with cos]`` (see
     :func:`validation_metrics`); views with too few points are skipped."""
     out = np.zeros(1 + len(_LOSS_TERMS) + 4 + 4 + 4)
-    was_training = model.training
-    model.eval()
-    with torch.no_grad():
-        for i in indices:
-            rng = np.random.default_rng([seed, 99, int(i)])
-            try:
-                x, st, _ = _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=int(i))
-            except InputError:
-                continue
+
+    def inputs(i: int, rng: np.random.Generator):
+        return _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=i)
+
+    with evaluating(model):
+        for _, (x, st, _plan) in validation_inputs(indices, seed, inputs):
             terms, (anti, offsets, cos, grasp) = _step_loss(model, model, x, st, config)
             pos = st.prop_label > 0.5
             centre_err = (model.config.anchor_radius * (offsets[pos] - st.prop_offset[pos])).norm(dim=-1)
@@ -330,7 +245,6 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
                                    confusion(anti, st.prop_label), confusion(grasp, st.grasp_label, st.grasp_weight),
                                    [float(centre_err.sum()), float(cos_err.sum()), float(pos.sum()),
                                     float(has.sum())]])
-    model.train(was_training)
     return out
 
 
@@ -357,9 +271,7 @@ def evaluate_inference(model: GPNet, source: Sequence, indices: Sequence[int], d
     rule_config = rule_config or RuleConfig()
     out = np.zeros(7)
     mc = model.config
-    was_training = model.training
-    model.eval()
-    with torch.no_grad():
+    with evaluating(model):
         for i in indices:
             view = as_view(source[i])
             try:
@@ -389,7 +301,6 @@ def evaluate_inference(model: GPNet, source: Sequence, indices: Sequence[int], d
                 if len(grasps) else 0.0
             out += [1, float((pred & label).sum()), float((pred & ~label).sum()), float((~pred & label).sum()),
                     len(grasps), success, float(len(grasps) > 0)]
-    model.train(was_training)
     return out
 
 
@@ -421,39 +332,64 @@ def validation_metrics(sums: np.ndarray) -> dict[str, float]:
     return m
 
 
-# ---------------------------------------------------------------------------- run folder
-def _versions() -> dict[str, str]:
-    return {"gpnet": __version__, "torch": torch.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
+# ---------------------------------------------------------------------------- one step, validation
+@dataclasses.dataclass(frozen=True)
+class _Step:
+    """GPNet's training step on one view (:class:`gpnet.model.loop.ViewStep`)."""
+
+    model: GPNet
+    module: torch.nn.Module         # the model, or its DDP wrapper (which averages the gradients)
+    source: Sequence
+    config: TrainConfig
+    dist: Dist
+    cache: GeometryCache | None
+
+    terms = _LOSS_TERMS
+    unusable = "no training view has enough points for the network"
+
+    def key(self, epoch: int, step: int) -> list[int]:
+        return [self.config.seed, epoch, step, self.dist.rank]
+
+    def inputs(self, view: int, epoch: int, rng: np.random.Generator, yaw: float):
+        config = self.config
+        # a fresh subsample draws its own seed per epoch; otherwise the view's one subsample is cached
+        cloud_seed = int(np.random.default_rng([config.seed, epoch, view, 2]).integers(2 ** 31)) \
+            if config.fresh_subsample else view
+        return _view_step_inputs(self.model, as_view(self.source[view]), config, rng, self.dist.device, cloud_seed,
+                                 self.cache, (view, cloud_seed if config.fresh_subsample else -1), yaw)
+
+    def loss(self, inputs, key: list[int]) -> dict[str, torch.Tensor]:
+        x, st, plan = inputs
+        return _step_loss(self.module, self.model, x, st, self.config, plan)[0]
 
 
-def _write_metrics_csv(path: Path, history: list[dict], columns: Sequence[str] = METRIC_COLUMNS) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
-    w.writeheader()
-    for row in history:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    atomic_write_text(path, buf.getvalue())
+def _validation(run: Run, config: TrainConfig, d: Dist) -> tuple[Callable[[], dict], Callable[[], dict]]:
+    """The epoch's validation, each rank on its share of the views: the losses and classifier
+    metrics (:func:`evaluate_views`), then the inference-distribution metrics
+    (:func:`evaluate_inference`, on the first ``inference_val_views`` validation views)."""
+    val_idx = run.split.val_idx
+
+    def losses() -> dict:
+        return validation_metrics(d.all_sum(evaluate_views(run.model, run.source, val_idx[d.rank::d.world], config,
+                                                           d.device, config.seed)))
+
+    def inference() -> dict:
+        if not config.inference_val_views:
+            return {}
+        chosen = val_idx[:config.inference_val_views]
+        return inference_metrics(d.all_sum(evaluate_inference(run.model, run.source, chosen[d.rank::d.world],
+                                                              d.device, config.seed)))
+
+    return losses, inference
 
 
-def _tensorboard(folder: Path):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except Exception:  # tensorboard not installed: CSV only
-        return None
-    return SummaryWriter(str(folder))
+def _ddp(model: GPNet, d: Dist) -> torch.nn.Module:
+    """``model`` wrapped for DDP under torchrun (itself in one process)."""
+    if d.world <= 1:
+        return model
+    from torch.nn.parallel import DistributedDataParallel
 
-
-def _check_resume_config(saved: dict, model_config: GPNetConfig, config: TrainConfig, data: str) -> None:
-    if GPNetConfig.from_dict(saved["model"]) != model_config:
-        raise ConfigError("resume: the model config differs from the run's config.json")
-    old = TrainConfig.from_dict(saved["train"])
-    changed = [f.name for f in dataclasses.fields(TrainConfig)
-               if getattr(old, f.name) != getattr(config, f.name) and f.name not in TrainConfig.RESUMABLE_CHANGES]
-    if changed:
-        raise ConfigError(f"resume: setting(s) {', '.join(changed)} differ from the run's config.json")
-    if saved.get("data") != data:
-        raise ConfigError(f"resume: data {data!r} differs from the run's {saved.get('data')!r}")
+    return DistributedDataParallel(model, device_ids=[d.device.index] if d.device.type == "cuda" else None)
 
 
 # ---------------------------------------------------------------------------- train
@@ -475,181 +411,23 @@ def train(data, out: str | os.PathLike, config: TrainConfig | None = None, model
             None and must equal ``model_config`` otherwise.  The optimiser starts fresh.
             Recorded (path and SHA-256) in the run's ``config.json``.
         device: ``cpu``, ``cuda`` or ``cuda:N`` (under torchrun each rank takes its LOCAL_RANK GPU).
+    Raises:
+        gpnet.model.loop.RunExistsError: ``out`` holds a run and ``resume`` is False.
     """
     config = config or TrainConfig()
-    out = Path(out)
-    ckpt_dir = out / "checkpoints"
-    data_desc = str(data) if isinstance(data, (str, os.PathLike)) else f"<{type(data).__name__} of {len(data)} views>"
     check_device(device)
-    d = _init_distributed(device)
-    saved = None
-    if resume:
-        if not (out / "config.json").is_file() or not (ckpt_dir / "last.pt").is_file():
-            raise GpnetError(f"resume: {out} holds no run to resume (no config.json / checkpoints/last.pt)")
-        saved = json.loads((out / "config.json").read_text())
-        model_config = model_config or GPNetConfig.from_dict(saved["model"])
-        _check_resume_config(saved, model_config, config, data_desc)
-    elif (ckpt_dir / "last.pt").exists():
-        raise GpnetError(f"{out} already holds a run; pass --resume to continue it or choose a new --out")
-    init_payload = init_desc = None
-    if init is not None and not resume:
-        init_payload = load_checkpoint(init)
-        init_config = GPNetConfig.from_dict(init_payload["model_config"])
-        if model_config is not None and model_config != init_config:
-            raise ConfigError(f"init {init}: the checkpoint's model config differs from the requested one "
-                              "(leave the model size out to take the checkpoint's)")
-        model_config = init_config
-        init_desc = {"path": str(init), "sha256": file_sha256(init)}
-    elif init is not None and saved is not None:
-        init_desc = saved.get("init")
-    model_config = model_config or GPNetConfig()
-
-    source = open_source(data)
-    ids = object_ids_of(source)
-    if not ids:
-        raise InputError("training data holds no views")
-    train_objects, val_objects = split_objects(ids, config.val_fraction, config.seed)
-    val_set = set(val_objects)
-    train_idx = np.array([i for i, o in enumerate(ids) if o not in val_set], dtype=np.int64)
-    val_idx = np.array([i for i, o in enumerate(ids) if o in val_set], dtype=np.int64)
-    val_idx = val_idx[np.random.default_rng([config.seed, 11]).permutation(len(val_idx))[:config.max_val_views]]
-    val_idx.sort()
-
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(config.seed)
-        model = GPNet(model_config)
-    if init_payload is not None:
-        model.load_state_dict(init_payload["model_state"])
-    model = model.to(d.device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    history: list[dict] = []
-    start_epoch, step, best = 0, 0, float("inf")
-    if resume:
-        payload = load_checkpoint(ckpt_dir / "last.pt")
-        model.load_state_dict(payload["model_state"])
-        ts = payload["train_state"]
-        optimizer.load_state_dict(ts["optimizer"])
-        start_epoch, step, best, history = ts["epoch"], ts["step"], ts["best"], ts["history"]
+    d = init_distributed(device)
+    run = set_up_run(data, Path(out), config, model_cls=GPNetConfig, make_model=GPNet, model_config=model_config,
+                     resume=resume, init=init, device=d.device, kind="gpnet",
+                     init_hint=" (leave the model size out to take the checkpoint's)")
     if d.main:
-        out.mkdir(parents=True, exist_ok=True)
-        write_json(out / "config.json", {
-            "model": model_config.to_dict(), "train": config.to_dict(), "data": data_desc,
-            "init": init_desc if init_desc is not None else (saved or {}).get("init"),
-            "split": {"train_objects": train_objects, "val_objects": val_objects,
-                      "train_views": int(len(train_idx)), "val_views": int(len(val_idx))},
-            "world_size": d.world, "device": str(d.device), "versions": _versions(),
-        })
-    ddp = model
-    if d.world > 1:
-        from torch.nn.parallel import DistributedDataParallel
-
-        ddp = DistributedDataParallel(model, device_ids=[d.device.index] if d.device.type == "cuda" else None)
-    board = _tensorboard(out / "tensorboard") if d.main else None
-    row: dict[str, Any] = history[-1] if history else {}
-    cache = GeometryCache() if config.cache_geometry else None
-    steps_per_epoch = -(-len(train_idx) // d.world)
-    total_steps = config.epochs * steps_per_epoch
-    lr = learning_rate(config, step, total_steps)
-    bar = _progress(progress and d.main)
-    with bar:
-        for epoch in range(start_epoch, config.epochs):
-            t0 = time.time()
-            order = train_idx[np.random.default_rng([config.seed, epoch]).permutation(len(train_idx))]
-            per_rank = -(-len(order) // d.world)
-            padded = np.resize(order, per_rank * d.world) if len(order) else order
-            mine = padded[d.rank::d.world]
-            task = bar.add_task(f"epoch {epoch + 1}/{config.epochs}", total=len(mine)) if bar.enabled else None
-            sums = np.zeros(len(_LOSS_TERMS) + 2)  # terms, steps, skipped
-            model.train()
-            for s, first_choice in enumerate(mine):
-                rng = np.random.default_rng([config.seed, epoch, s, d.rank])
-                yaw = float(np.random.default_rng([config.seed, epoch, s, d.rank, 1]).uniform(0.0, 2.0 * np.pi)) \
-                    if config.yaw_augmentation else 0.0
-                x = st = plan = None
-                for attempt in range(len(mine)):  # a view with too few points: take the next one
-                    vi = int(mine[(s + attempt) % len(mine)])
-                    cloud_seed = int(np.random.default_rng([config.seed, epoch, vi, 2]).integers(2 ** 31)) \
-                        if config.fresh_subsample else vi
-                    try:
-                        x, st, plan = _view_step_inputs(model, as_view(source[vi]), config, rng, d.device, cloud_seed,
-                                                        cache, (vi, cloud_seed if config.fresh_subsample else -1), yaw)
-                        break
-                    except InputError:
-                        sums[-1] += 1
-                if x is None:
-                    raise InputError("no training view has enough points for the network")
-                terms, _ = _step_loss(ddp, model, x, st, config, plan)
-                lr = optimizer_step(optimizer, terms["total"], learning_rate(config, step, total_steps))
-                step += 1
-                sums[:len(_LOSS_TERMS)] += [float(terms[k].detach()) for k in _LOSS_TERMS]
-                sums[len(_LOSS_TERMS)] += 1
-                if task is not None:
-                    bar.update(task, advance=1, description=f"epoch {epoch + 1}/{config.epochs} "
-                                                           f"loss {sums[0] / sums[len(_LOSS_TERMS)]:.3f}")
-            sums = _all_sum(sums, d)
-            n_steps = max(sums[len(_LOSS_TERMS)], 1)
-            if d.main:  # the epoch's training survives a failure in validation (resume goes on from here)
-                save_checkpoint(ckpt_dir / "last.pt", model, {
-                    "optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step, "best": best,
-                    "history": history, "train_config": config.to_dict()}, {"metrics": {}, "data": data_desc})
-            val = _all_sum(evaluate_views(model, source, val_idx[d.rank::d.world], config, d.device, config.seed), d)
-            row = {"epoch": epoch + 1, "steps": step, "seconds": round(time.time() - t0, 3),
-                   "skipped_views": int(sums[-1])}
-            row.update({f"train_{k}": float(sums[i] / n_steps) for i, k in enumerate(_LOSS_TERMS)})
-            row.update(validation_metrics(val))
-            if config.inference_val_views:
-                chosen = val_idx[:config.inference_val_views]
-                row.update(inference_metrics(_all_sum(evaluate_inference(model, source, chosen[d.rank::d.world],
-                                                                         d.device, config.seed), d)))
-            row["lr"] = lr
-            history.append(row)
-            score = float(row.get("val_total", row["train_total"]))
-            if d.main:
-                is_best = score < best
-                best = min(best, score)
-                state = {"optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step, "best": best,
-                         "history": history, "train_config": config.to_dict()}
-                meta = {"metrics": row, "data": data_desc}
-                save_checkpoint(ckpt_dir / "last.pt", model, state, meta)
-                if is_best:
-                    save_checkpoint(ckpt_dir / "best.pt", model, None, meta)
-                if (epoch + 1) % config.checkpoint_every == 0 or epoch + 1 == config.epochs:
-                    save_checkpoint(ckpt_dir / f"epoch_{epoch + 1:04d}.pt", model, None, meta)
-                _write_metrics_csv(out / "metrics.csv", history)
-                if board is not None:
-                    for k, v in row.items():
-                        if isinstance(v, (int, float)) and k != "epoch":
-                            board.add_scalar(k, v, epoch + 1)
-                    board.flush()
-                if on_epoch is not None:
-                    on_epoch(row)
-            else:
-                best = min(best, score)
-            _barrier(d)
-    if board is not None:
-        board.close()
-    return row
-
-
-class _NoProgress:
-    enabled = False
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-
-def _progress(enabled: bool):
-    if not enabled:
-        return _NoProgress()
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    p = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                 TimeElapsedColumn())
-    p.enabled = True
-    return p
+        run.write_config(run.record(config, d.world, d.device))
+    step = _Step(run.model, _ddp(run.model, d), run.source, config, d,
+                 GeometryCache() if config.cache_geometry else None)
+    losses, inference = _validation(run, config, d)
+    # a failing validation must not lose the epoch's steps: last.pt is written before it too
+    return run_epochs(run, config, step, METRIC_COLUMNS, timed_validation=losses, validation=inference, dist=d,
+                      save_before_validation=True, tensorboard=True, progress=progress, on_epoch=on_epoch)
 
 
 __all__ = ["TrainConfig", "train", "split_objects", "evaluate_views", "validation_metrics", "evaluate_inference",

@@ -8,7 +8,8 @@ and successful, failed and hard-negative grasps for the evaluator, and minimises
 ``reconstruction + kl_weight · KL + evaluator_weight · BCE`` (both networks at once; they
 share no weights, so this is the paper's separate training in one loop).
 
-Run folder (as GPNet's, :mod:`gpnet.model.train`)::
+Run folder (as GPNet's, :mod:`gpnet.model.train`; the set-up, resume and epoch loop are
+shared with it, :mod:`gpnet.model.loop`)::
 
     RUN/config.json            model_kind "graspnet6dof", model + train config, data, split, versions
     RUN/metrics.csv            one row per epoch (:data:`METRIC_COLUMNS`)
@@ -33,10 +34,8 @@ process (no DDP).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
-import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -44,18 +43,16 @@ import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
-from gpnet.errors import ConfigError, GpnetError, InputError
+from gpnet.errors import ConfigError, InputError
 from gpnet.grasp import Grasps
-from gpnet.io import file_sha256, write_json
 from gpnet.model.augment import rotate_view, yaw_matrix
-from gpnet.model.batch import as_view, object_ids_of, open_source
-from gpnet.model.checkpoint import check_device, load_checkpoint, save_checkpoint
+from gpnet.model.batch import as_view
+from gpnet.model.checkpoint import check_device
 from gpnet.model.graspnet6dof.losses import sample_step_grasps, step_loss, view_grasps, near_any
 from gpnet.model.graspnet6dof.network import (MODEL_KIND, GraspNet6Dof, GraspNet6DofConfig, nearest_rotations,
                                                prepare_cloud)
-from gpnet.model.train import LR_SCHEDULES, learning_rate, optimizer_step, split_objects
-from gpnet.model.train import _progress, _versions, confusion as _confusion
-from gpnet.model.train import _write_metrics_csv as write_metrics_csv
+from gpnet.model.loop import LR_SCHEDULES, evaluating, run_epochs, set_up_run, validation_inputs
+from gpnet.model.train import confusion as _confusion
 
 METRIC_COLUMNS = (
     "epoch", "steps", "seconds", "skipped_views",
@@ -176,23 +173,18 @@ def evaluate_views(model: GraspNet6Dof, source: Sequence, indices: Sequence[int]
     sample-success sum, sample-coverage sum, views with both]``; views without points or grasps
     are skipped."""
     out = np.zeros(1 + len(_TERMS) + 4 + 3)
-    was_training = model.training
-    model.eval()
-    with torch.no_grad():
-        for i in indices:
-            rng = np.random.default_rng([seed, 99, int(i)])
-            try:
-                x, step, (grasps, success) = _step_inputs(model, as_view(source[i]), config, rng, device, int(i))
-            except InputError:
-                continue
-            terms = step_loss(model, x, step, config.kl_weight, config.evaluator_weight,
-                              torch.Generator().manual_seed(int(i)))
+
+    def inputs(i: int, rng: np.random.Generator):
+        return _step_inputs(model, as_view(source[i]), config, rng, device, i)
+
+    with evaluating(model):
+        for i, (x, step, (grasps, success)) in validation_inputs(indices, seed, inputs):
+            terms = step_loss(model, x, step, config.kl_weight, config.evaluator_weight, torch.Generator().manual_seed(i))
             conf = _confusion(terms["logits"], terms["labels"]) if terms["logits"] is not None else np.zeros(4)
-            s, cov = sample_success(model, x, grasps, success, config.val_samples, seed + int(i))
+            s, cov = sample_success(model, x, grasps, success, config.val_samples, seed + i)
             known = not math.isnan(s)
             out += np.concatenate([[1.0], [float(terms[k]) for k in _TERMS], conf,
                                    [s if known else 0.0, cov if known else 0.0, float(known)]])
-    model.train(was_training)
     return out
 
 
@@ -215,24 +207,30 @@ def validation_metrics(sums: np.ndarray) -> dict[str, float]:
     return m
 
 
-# ---------------------------------------------------------------------------- run folder
-def _write_metrics_csv(path: Path, history: list[dict]) -> None:
-    write_metrics_csv(path, history, METRIC_COLUMNS)
+# ---------------------------------------------------------------------------- one step
+@dataclasses.dataclass(frozen=True)
+class _Step:
+    """The training step on one view (:class:`gpnet.model.loop.ViewStep`): both networks at once."""
 
+    model: GraspNet6Dof
+    source: Sequence
+    config: GraspNet6DofTrainConfig
+    device: torch.device
 
-def _check_resume(saved: dict, model_config: GraspNet6DofConfig, config: GraspNet6DofTrainConfig, data: str) -> None:
-    if saved.get("model_kind") != MODEL_KIND:
-        raise ConfigError(f"--resume: the run is not a {MODEL_KIND} run (its config.json says model_kind "
-                          f"{saved.get('model_kind', 'gpnet')!r})")
-    if GraspNet6DofConfig.from_dict(saved["model"]) != model_config:
-        raise ConfigError("--resume: the model config differs from the run's config.json")
-    old = GraspNet6DofTrainConfig.from_dict(saved["train"])
-    changed = [f.name for f in dataclasses.fields(GraspNet6DofTrainConfig)
-               if getattr(old, f.name) != getattr(config, f.name) and f.name not in config.RESUMABLE_CHANGES]
-    if changed:
-        raise ConfigError(f"--resume: setting(s) {', '.join(changed)} differ from the run's config.json")
-    if saved.get("data") != data:
-        raise ConfigError(f"--resume: data {data!r} differs from the run's {saved.get('data')!r}")
+    terms = _TERMS
+    unusable = "no training view has enough points and annotated grasps"
+
+    def key(self, epoch: int, step: int) -> list[int]:
+        return [self.config.seed, epoch, step]
+
+    def inputs(self, view: int, epoch: int, rng: np.random.Generator, yaw: float):
+        return _step_inputs(self.model, as_view(self.source[view]), self.config, rng, self.device, view, yaw)
+
+    def loss(self, inputs, key: list[int]) -> dict[str, torch.Tensor]:
+        x, grasps, _ = inputs
+        seed = int(np.random.default_rng([*key, 2]).integers(2 ** 31))  # the VAE's reparameterisation noise
+        return step_loss(self.model, x, grasps, self.config.kl_weight, self.config.evaluator_weight,
+                         torch.Generator().manual_seed(seed))
 
 
 # ---------------------------------------------------------------------------- train
@@ -255,128 +253,25 @@ def train(data, out: str | os.PathLike, config: GraspNet6DofTrainConfig | None =
         init: a graspnet6dof checkpoint whose weights start a new run (optimiser fresh).
     Returns:
         The last epoch's metrics row (``dict`` with the keys of :data:`METRIC_COLUMNS`).
+    Raises:
+        gpnet.model.loop.RunExistsError: ``out`` holds a run and ``resume`` is False.
     """
     config = config or GraspNet6DofTrainConfig()
     if not isinstance(config, GraspNet6DofTrainConfig):
         raise ConfigError(f"graspnet6dof training takes a GraspNet6DofTrainConfig, got {type(config).__name__}")
     if int(os.environ.get("WORLD_SIZE", "1") or 1) > 1:
         raise ConfigError("graspnet6dof training runs in one process (no torchrun/DDP)")
-    out = Path(out)
-    ckpt_dir = out / "checkpoints"
-    data_desc = str(data) if isinstance(data, (str, os.PathLike)) else f"<{type(data).__name__} of {len(data)} views>"
     dev = check_device(device)
-    saved = None
-    if resume:
-        if not (out / "config.json").is_file() or not (ckpt_dir / "last.pt").is_file():
-            raise GpnetError(f"--resume: {out} holds no run to resume (no config.json / checkpoints/last.pt)")
-        saved = json.loads((out / "config.json").read_text())
-        if saved.get("model_kind") == MODEL_KIND:
-            model_config = model_config or GraspNet6DofConfig.from_dict(saved["model"])
-        _check_resume(saved, model_config, config, data_desc)
-    elif (ckpt_dir / "last.pt").exists():
-        raise GpnetError(f"{out} already holds a run; pass --resume to continue it or choose a new --out")
-    init_payload = init_desc = None
-    if init is not None and not resume:
-        init_payload = load_checkpoint(init, kind=MODEL_KIND)
-        init_config = GraspNet6DofConfig.from_dict(init_payload["model_config"])
-        if model_config is not None and model_config != init_config:
-            raise ConfigError(f"--init {init}: the checkpoint's model config differs from the requested one")
-        model_config = init_config
-        init_desc = {"path": str(init), "sha256": file_sha256(init)}
-    elif saved is not None:
-        init_desc = saved.get("init")
-    model_config = model_config or GraspNet6DofConfig()
+    run = set_up_run(data, Path(out), config, model_cls=GraspNet6DofConfig, make_model=GraspNet6Dof,
+                     model_config=model_config, resume=resume, init=init, device=dev, kind=MODEL_KIND,
+                     records_kind=True)
+    run.write_config({"model_kind": MODEL_KIND, **run.record(config, 1, dev)})
 
-    source = open_source(data)
-    ids = object_ids_of(source)
-    if not ids:
-        raise InputError("training data holds no views")
-    train_objects, val_objects = split_objects(ids, config.val_fraction, config.seed)
-    val_set = set(val_objects)
-    train_idx = np.array([i for i, o in enumerate(ids) if o not in val_set], dtype=np.int64)
-    val_idx = np.array([i for i, o in enumerate(ids) if o in val_set], dtype=np.int64)
-    val_idx = np.sort(val_idx[np.random.default_rng([config.seed, 11]).permutation(len(val_idx))[:config.max_val_views]])
+    def validation() -> dict:
+        return validation_metrics(evaluate_views(run.model, run.source, run.split.val_idx, config, dev, config.seed))
 
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(config.seed)
-        model = GraspNet6Dof(model_config)
-    if init_payload is not None:
-        model.load_state_dict(init_payload["model_state"])
-    model = model.to(dev)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    history: list[dict] = []
-    start_epoch, step, best = 0, 0, float("inf")
-    if resume:
-        payload = load_checkpoint(ckpt_dir / "last.pt", kind=MODEL_KIND)
-        model.load_state_dict(payload["model_state"])
-        ts = payload["train_state"]
-        optimizer.load_state_dict(ts["optimizer"])
-        start_epoch, step, best, history = ts["epoch"], ts["step"], ts["best"], ts["history"]
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "config.json", {
-        "model_kind": MODEL_KIND, "model": model_config.to_dict(), "train": config.to_dict(), "data": data_desc,
-        "init": init_desc, "split": {"train_objects": train_objects, "val_objects": val_objects,
-                                     "train_views": int(len(train_idx)), "val_views": int(len(val_idx))},
-        "world_size": 1, "device": str(dev), "versions": _versions(),
-    })
-    row: dict[str, Any] = history[-1] if history else {}
-    total_steps = config.epochs * len(train_idx)
-    lr = learning_rate(config, step, total_steps)
-    bar = _progress(progress)
-    with bar:
-        for epoch in range(start_epoch, config.epochs):
-            t0 = time.time()
-            order = train_idx[np.random.default_rng([config.seed, epoch]).permutation(len(train_idx))]
-            task = bar.add_task(f"epoch {epoch + 1}/{config.epochs}", total=len(order)) if bar.enabled else None
-            sums = np.zeros(len(_TERMS) + 2)  # terms, steps, skipped
-            model.train()
-            for s in range(len(order)):
-                rng = np.random.default_rng([config.seed, epoch, s])
-                yaw = float(np.random.default_rng([config.seed, epoch, s, 1]).uniform(0.0, 2.0 * np.pi)) \
-                    if config.yaw_augmentation else 0.0
-                inputs = None
-                for attempt in range(len(order)):  # a view without points or grasps: take the next one
-                    vi = int(order[(s + attempt) % len(order)])
-                    try:
-                        inputs = _step_inputs(model, as_view(source[vi]), config, rng, dev, vi, yaw)
-                        break
-                    except InputError:
-                        sums[-1] += 1
-                if inputs is None:
-                    raise InputError("no training view has enough points and annotated grasps")
-                x, grasps, _ = inputs
-                terms = step_loss(model, x, grasps, config.kl_weight, config.evaluator_weight,
-                                  torch.Generator().manual_seed(int(np.random.default_rng([config.seed, epoch, s, 2])
-                                                                    .integers(2 ** 31))))
-                lr = optimizer_step(optimizer, terms["total"], learning_rate(config, step, total_steps))
-                step += 1
-                sums[:len(_TERMS)] += [float(terms[k].detach()) for k in _TERMS]
-                sums[len(_TERMS)] += 1
-                if task is not None:
-                    bar.update(task, advance=1, description=f"epoch {epoch + 1}/{config.epochs} "
-                                                           f"loss {sums[0] / sums[len(_TERMS)]:.3f}")
-            n_steps = max(sums[len(_TERMS)], 1)
-            row = {"epoch": epoch + 1, "steps": step, "seconds": round(time.time() - t0, 3),
-                   "skipped_views": int(sums[-1])}
-            row.update({f"train_{k}": float(sums[i] / n_steps) for i, k in enumerate(_TERMS)})
-            row.update(validation_metrics(evaluate_views(model, source, val_idx, config, dev, config.seed)))
-            row["lr"] = lr
-            history.append(row)
-            score = float(row.get("val_total", row["train_total"]))
-            is_best = score < best
-            best = min(best, score)
-            state = {"optimizer": optimizer.state_dict(), "epoch": epoch + 1, "step": step, "best": best,
-                     "history": history, "train_config": config.to_dict()}
-            meta = {"metrics": row, "data": data_desc}
-            save_checkpoint(ckpt_dir / "last.pt", model, state, meta)
-            if is_best:
-                save_checkpoint(ckpt_dir / "best.pt", model, None, meta)
-            if (epoch + 1) % config.checkpoint_every == 0 or epoch + 1 == config.epochs:
-                save_checkpoint(ckpt_dir / f"epoch_{epoch + 1:04d}.pt", model, None, meta)
-            _write_metrics_csv(out / "metrics.csv", history)
-            if on_epoch is not None:
-                on_epoch(row)
-    return row
+    return run_epochs(run, config, _Step(run.model, run.source, config, dev), METRIC_COLUMNS, validation=validation,
+                      progress=progress, on_epoch=on_epoch)
 
 
 __all__ = ["GraspNet6DofTrainConfig", "METRIC_COLUMNS", "evaluate_views", "sample_success", "train",
