@@ -243,10 +243,10 @@ def meshes(tmp_path_factory):
 
 
 def _small_config():
-    from gpnet.data.config import GenerateConfig
+    from factory_configs import small_generate_config
 
-    config = GenerateConfig(scenes_per_object=1, views_per_scene=1)
-    return config.replace(sampling=config.sampling.replace(n_pairs=5, pitches=1))
+    # the config `gpnet generate --scenes 1 --views 1 --pairs 5 --pitches 1` makes (default image size)
+    return small_generate_config(views=1, pairs=5, pitches=1, size=None)
 
 
 def test_generate_writes_the_splits_as_the_command_does(tmp_path, meshes):

@@ -19,13 +19,11 @@ from gpnet.cli.main import main
 from gpnet.data.config import ExecutionOptions, GenerateConfig
 from gpnet.data.factory import generate_dataset
 from gpnet.data.records import DatasetError, read_record
+from factory_configs import small_generate_config
 
 
 def tiny_config(**changes) -> GenerateConfig:
-    base = GenerateConfig(scenes_per_object=1, views_per_scene=2, seed=3)
-    base = base.replace(sampling=base.sampling.replace(n_pairs=12, pitches=2),
-                        views=base.views.replace(width=64, height=48))
-    return base.replace(**changes)
+    return small_generate_config(views=2, pairs=12, pitches=2, size=(64, 48), seed=3).replace(**changes)
 
 
 @pytest.fixture(scope="module")

@@ -18,12 +18,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
-def ckpt(tiny_checkpoint):
-    return tiny_checkpoint
-
-
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory, ckpt):
+def demo_run(tmp_path_factory, tiny_checkpoint):
     """The demo (both protocols), every engine call recorded through the engine registry."""
     from gpnet.sim import engines
 
@@ -38,7 +33,7 @@ def demo_run(tmp_path_factory, ckpt):
                 return _real(*args, **kwargs)
 
             patch.setitem(engines.ENGINE_FUNCTIONS, key, recorder)
-        assert main(["demo", "--out", str(out), "--checkpoint", str(ckpt), *SMALL, "--sim-grasps", "6",
+        assert main(["demo", "--out", str(out), "--checkpoint", str(tiny_checkpoint), *SMALL, "--sim-grasps", "6",
                      "--count", "6", "--threads", "1", "--seed-protocol"]) == 0
     return out, calls
 
@@ -90,10 +85,10 @@ def test_demo_writes_grasps_simulation_summary_and_picture(demo_out):
     assert cloud.shape[1] == 3 and len(cloud) == row["n_points"]
 
 
-def test_demo_grasps_equal_gpnet_predict_on_the_prepared_object(demo_out, ckpt, tmp_path):
+def test_demo_grasps_equal_gpnet_predict_on_the_prepared_object(demo_out, tiny_checkpoint, tmp_path):
     out = tmp_path / "p.txt"
     assert main(["predict", "--object", str(demo_out / "objects" / MUG), "--view", "0", *SMALL,
-                 "--checkpoint", str(ckpt), "--out", str(out)]) == 0
+                 "--checkpoint", str(tiny_checkpoint), "--out", str(out)]) == 0
     np.testing.assert_allclose(read_gpnet_text(out)[MUG].centres, read_grasp_sets(demo_out / "grasps.h5")[MUG].centres,
                                atol=1e-9)
 
@@ -110,25 +105,25 @@ def test_evaluate_reproduces_the_demo_simulation(demo_out, tmp_path):
                                   read_quality(demo_out / "simulated.h5", "outcome")[MUG])
 
 
-def test_demo_errors_are_one_line_and_write_nothing(tmp_path, ckpt, monkeypatch, capsys):
+def test_demo_errors_are_one_line_and_write_nothing(tmp_path, tiny_checkpoint, monkeypatch, capsys):
     import gpnet.model.checkpoint as checkpoint
 
     monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", tmp_path / "none" / "gpnet_compact.pt")
     assert main(["demo", "--out", str(tmp_path / "a")]) == 1
     err = capsys.readouterr().err
     assert "no shipped checkpoint" in err and len(err.strip().splitlines()) == 1
-    assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(ckpt), "--object-id", "teapot"]) == 1
+    assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(tiny_checkpoint), "--object-id", "teapot"]) == 1
     assert "teapot" in capsys.readouterr().err
-    assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(ckpt), "--view", "-2"]) == 1
+    assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(tiny_checkpoint), "--view", "-2"]) == 1
     assert "--view" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()
 
 
-def test_demo_all_writes_an_evaluable_held_out_set(tmp_path, ckpt):
+def test_demo_all_writes_an_evaluable_held_out_set(tmp_path, tiny_checkpoint):
     from gpnet.evaluate.simulation import list_mesh_ids
 
     out = tmp_path / "all"
-    assert main(["demo", "--out", str(out), "--all", "--count", "2", "--checkpoint", str(ckpt), *SMALL,
+    assert main(["demo", "--out", str(out), "--all", "--count", "2", "--checkpoint", str(tiny_checkpoint), *SMALL,
                  "--sim-grasps", "0", "--no-png", "--threads", "1"]) == 0
     ids = ["box-s0-000", "cylinder-s0-000"]
     assert sorted(read_grasp_sets(out / "grasps.h5")) == ids == list_mesh_ids(out / "scenes")

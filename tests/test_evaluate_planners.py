@@ -224,30 +224,19 @@ def test_benchmark_runs_every_planner_on_the_same_views():
         run_benchmark([Observation("zz", np.zeros((5, 3)))], planners, gt)
 
 
-def test_gpnet_planner_with_a_real_tiny_checkpoint(tmp_path):
-    import torch
-    from gpnet.model.checkpoint import save_checkpoint
-    from gpnet.model.network import GPNet, GPNetConfig
-    from gpnet.model.synthetic import synthetic_view
+@pytest.mark.usefixtures("one_torch_thread")
+def test_gpnet_planner_with_a_real_tiny_checkpoint(tiny_checkpoint, synthetic_points):
+    from gpnet.model.inference import PredictConfig
 
-    torch.manual_seed(0)
-    path = tmp_path / "tiny.pt"
-    save_checkpoint(path, GPNet(GPNetConfig.tiny()))
-    points = np.asarray(synthetic_view(4, num_points=800)["points"], dtype=np.float64)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        planner = make_planner("gpnet", 500, seed=0, checkpoint=path)
-        grasps, timing = planner.plan(Observation("synthetic", points))
-        # no thresholds, friction-cone check or NMS (the untrained net's axes fail them): many
-        # grasps, so the ranking check below compares something
-        from gpnet.model.inference import PredictConfig
-
-        loose = GpnetPlanner(path, predict_config=PredictConfig(max_proposals=500, seed=0, score_threshold=0.0,
-                                                                antipodal_threshold=0.0, friction_cone_deg=0.0, nms=False))
-        ranked, loose_timing = loose.plan(Observation("synthetic", points))
-    finally:
-        torch.set_num_threads(threads)
+    points = np.asarray(synthetic_points, dtype=np.float64)
+    planner = make_planner("gpnet", 500, seed=0, checkpoint=tiny_checkpoint)
+    grasps, timing = planner.plan(Observation("synthetic", points))
+    # no thresholds, friction-cone check or NMS (the untrained net's axes fail them): many
+    # grasps, so the ranking check below compares something
+    loose = GpnetPlanner(tiny_checkpoint, predict_config=PredictConfig(max_proposals=500, seed=0, score_threshold=0.0,
+                                                                       antipodal_threshold=0.0, friction_cone_deg=0.0,
+                                                                       nms=False))
+    ranked, loose_timing = loose.plan(Observation("synthetic", points))
     assert isinstance(grasps, Grasps) and len(grasps) > 0 and np.all(np.diff(grasps.scores) <= 0)
     assert {"total_s", "backbone_s", "proposals_s", "scoring_s"} <= set(timing)
     assert timing["total_s"] >= timing["backbone_s"] > 0

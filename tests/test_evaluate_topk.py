@@ -86,7 +86,6 @@ def original_get_statistic(annotation_success: np.ndarray) -> tuple[float, float
             np.sum(annotation_success[:top50_num]) / top50_num, np.sum(annotation_success) / annotation_num)
 
 
-@pytest.mark.shared
 def test_gpnet_sim_rule_reproduces_the_original_statistic_on_the_reference_statuses(shared_dir):
     """Per object of ``reference/gpnet-sim-outcomes.csv`` (statuses in grasp-index order), and
     per prefix of its ranked list (so that N takes every value 1-60, ties included), the

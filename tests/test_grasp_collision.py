@@ -87,11 +87,10 @@ def test_between_the_fingers_is_free():
 
 
 @pytest.mark.usefixtures("one_torch_thread")
-def test_inference_drops_colliding_grasps(tiny_checkpoint):
+def test_inference_drops_colliding_grasps(tiny_checkpoint, synthetic_points):
     from gpnet.model.inference import PredictConfig, predict
-    from gpnet.model.synthetic import synthetic_view
 
-    points = synthetic_view(4, num_points=800)["points"]
+    points = synthetic_points
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False)
     everything = predict(points, checkpoint=tiny_checkpoint, config=loose)
     timings = {}

@@ -10,7 +10,6 @@ import gpnet
 from gpnet.errors import FileFormatError, InputError
 from gpnet.grasp import Grasps, pairwise_centre_distance, pairwise_rotation_distance, read_grasp_sets
 from gpnet.model.inference import PredictConfig, nms, points_from_depth, predict, read_cloud
-from gpnet.model.synthetic import synthetic_view
 
 ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False, max_occluded=1.0)
 
@@ -18,37 +17,27 @@ ALL = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, col
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-@pytest.fixture(scope="module")
-def ckpt(tiny_checkpoint):
-    return tiny_checkpoint
-
-
-@pytest.fixture(scope="module")
-def points():
-    return synthetic_view(4, num_points=800)["points"]
-
-
-def test_predict_returns_ranked_valid_grasps(ckpt, points):
+def test_predict_returns_ranked_valid_grasps(tiny_checkpoint, synthetic_points):
     timings = {}
-    g = predict(points, checkpoint=ckpt, config=ALL, timings=timings)
+    g = predict(synthetic_points, checkpoint=tiny_checkpoint, config=ALL, timings=timings)
     assert isinstance(g, Grasps) and len(g) > 0
     assert np.all(np.diff(g.scores) <= 0) and np.all((g.scores >= 0) & (g.scores <= 1))
     assert np.all(g.widths < 0.085)
     np.testing.assert_allclose(g.widths, np.linalg.norm(g.contacts[:, 1] - g.contacts[:, 0], axis=1))
     np.testing.assert_allclose(g.centres, g.contacts.mean(1), atol=1e-9)
     # the first contact is an observed point
-    d = np.linalg.norm(g.contacts[:, 0][:, None] - points[None].astype(np.float64), axis=-1).min(1)
+    d = np.linalg.norm(g.contacts[:, 0][:, None] - synthetic_points[None].astype(np.float64), axis=-1).min(1)
     assert d.max() < 1e-6
     assert np.all(g.pitches() >= -1e-9) and np.all(g.pitches() <= math.pi + 1e-9)
     assert {"backbone", "proposals", "scoring", "nms"} <= set(timings)
     assert timings["num_proposals"] <= ALL.max_proposals
     # thresholds filter; the same call is deterministic
-    strict = predict(points, checkpoint=ckpt, config=PredictConfig(antipodal_threshold=0.5, score_threshold=0.5,
+    strict = predict(synthetic_points, checkpoint=tiny_checkpoint, config=PredictConfig(antipodal_threshold=0.5, score_threshold=0.5,
                                                                     nms=False))
     assert len(strict) <= len(g) and np.all(strict.scores >= 0.5)
-    again = predict(points, checkpoint=ckpt, config=ALL)
+    again = predict(synthetic_points, checkpoint=tiny_checkpoint, config=ALL)
     np.testing.assert_array_equal(again.centres, g.centres)
-    assert len(gpnet.predict(points, checkpoint=ckpt, config=ALL)) == len(g)
+    assert len(gpnet.predict(synthetic_points, checkpoint=tiny_checkpoint, config=ALL)) == len(g)
 
 
 def test_nms_suppresses_near_and_similar_only():
@@ -72,7 +61,7 @@ def test_nms_suppresses_near_and_similar_only():
     assert len(nms(Grasps.empty())) == 0
 
 
-def test_predict_from_depth_matches_points(ckpt):
+def test_predict_from_depth_matches_points(tiny_checkpoint):
     # a flat square patch 0.3 m below a camera looking straight down (OpenCV: +Z forward)
     depth = np.zeros((60, 80))
     depth[10:50, 20:60] = 0.3
@@ -89,40 +78,40 @@ def test_predict_from_depth_matches_points(ckpt):
     k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
     np.testing.assert_allclose(points_from_depth(depth, k, pose), pts)
     no_cone = ALL.replace(friction_cone_deg=0.0)
-    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=no_cone)
-    b = predict(pts, checkpoint=ckpt, config=no_cone)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=tiny_checkpoint, config=no_cone)
+    b = predict(pts, checkpoint=tiny_checkpoint, config=no_cone)
     assert len(a) > 0
     np.testing.assert_allclose(a.centres, b.centres)
     # a depth image brings its camera to the friction-cone check too (normals face the camera)
-    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=ALL)
-    b = predict(pts, checkpoint=ckpt, config=ALL, camera_position=pose[:3, 3])
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=tiny_checkpoint, config=ALL)
+    b = predict(pts, checkpoint=tiny_checkpoint, config=ALL, camera_position=pose[:3, 3])
     np.testing.assert_allclose(a.centres, b.centres)
-    centres_above = predict(pts, checkpoint=ckpt, config=no_cone).centres[:, 2] > 0.05
+    centres_above = predict(pts, checkpoint=tiny_checkpoint, config=no_cone).centres[:, 2] > 0.05
     # on the flat patch seen from above the inward normal points down: no grasp whose centre
     # lies above the patch passes with the camera-facing normals (here: none at all passes),
     # while without the camera some do -- so the depth image did bring its camera
     assert centres_above.any() and not (a.centres[:, 2] > 0.05).any()
-    assert len(a) == len(b) == 0 < len(predict(pts, checkpoint=ckpt, config=ALL))
+    assert len(a) == len(b) == 0 < len(predict(pts, checkpoint=tiny_checkpoint, config=ALL))
     # a depth image brings its camera: the occlusion check runs from the camera's position
     # (friction-cone check off: with the camera it removes every grasp of this patch, above)
     occluding = no_cone.replace(max_occluded=0.0)
-    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=ckpt, config=occluding)
-    b = predict(pts, checkpoint=ckpt, config=occluding, camera_position=pose[:3, 3])
-    unchecked = predict(pts, checkpoint=ckpt, config=occluding)
+    a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=tiny_checkpoint, config=occluding)
+    b = predict(pts, checkpoint=tiny_checkpoint, config=occluding, camera_position=pose[:3, 3])
+    unchecked = predict(pts, checkpoint=tiny_checkpoint, config=occluding)
     assert len(a) == len(b) > 0
     assert len(a) < len(unchecked) or not np.allclose(a.scores, unchecked.scores)
     np.testing.assert_allclose(a.centres, b.centres)
     np.testing.assert_allclose(a.scores, b.scores)
 
 
-def test_cloud_files(tmp_path, points, ckpt):
-    np.save(tmp_path / "c.npy", points)
-    np.savez(tmp_path / "c.npz", points=points)
-    np.savetxt(tmp_path / "c.xyz", points)
-    np.savetxt(tmp_path / "c.csv", points, delimiter=",")
+def test_cloud_files(tmp_path, synthetic_points, tiny_checkpoint):
+    np.save(tmp_path / "c.npy", synthetic_points)
+    np.savez(tmp_path / "c.npz", points=synthetic_points)
+    np.savetxt(tmp_path / "c.xyz", synthetic_points)
+    np.savetxt(tmp_path / "c.csv", synthetic_points, delimiter=",")
     for name in ("c.npy", "c.npz", "c.xyz", "c.csv"):
-        np.testing.assert_allclose(read_cloud(tmp_path / name), points, rtol=1e-6, atol=1e-7)
-    g = predict(cloud=tmp_path / "c.npy", checkpoint=ckpt, config=ALL)
+        np.testing.assert_allclose(read_cloud(tmp_path / name), synthetic_points, rtol=1e-6, atol=1e-7)
+    g = predict(cloud=tmp_path / "c.npy", checkpoint=tiny_checkpoint, config=ALL)
     assert len(g) > 0
     with pytest.raises(FileFormatError, match="no such"):
         read_cloud(tmp_path / "missing.npy")
@@ -134,46 +123,46 @@ def test_cloud_files(tmp_path, points, ckpt):
         read_cloud(tmp_path / "c.obj")
 
 
-def test_bad_inputs_give_clear_errors(ckpt, points, tmp_path):
+def test_bad_inputs_give_clear_errors(tiny_checkpoint, synthetic_points, tmp_path):
     with pytest.raises(InputError, match="empty"):
-        predict(np.zeros((0, 3)), checkpoint=ckpt)
-    nan = points.copy()
+        predict(np.zeros((0, 3)), checkpoint=tiny_checkpoint)
+    nan = synthetic_points.copy()
     nan[5] = np.nan
     with pytest.raises(InputError, match="non-finite"):
-        predict(nan, checkpoint=ckpt)
+        predict(nan, checkpoint=tiny_checkpoint)
     with pytest.raises(InputError, match="at least"):
-        predict(points[:40], checkpoint=ckpt)  # tiny config: at least 256 // 4
+        predict(synthetic_points[:40], checkpoint=tiny_checkpoint)  # tiny config: at least 256 // 4
     with pytest.raises(InputError, match="exactly one"):
-        predict(points, cloud="x.npy", checkpoint=ckpt)
+        predict(synthetic_points, cloud="x.npy", checkpoint=tiny_checkpoint)
     with pytest.raises(InputError, match="intrinsics"):
-        predict(depth=np.ones((4, 4)), checkpoint=ckpt)
-    payload = torch.load(ckpt, weights_only=True)
+        predict(depth=np.ones((4, 4)), checkpoint=tiny_checkpoint)
+    payload = torch.load(tiny_checkpoint, weights_only=True)
     payload["format_version"] = 99
     torch.save(payload, tmp_path / "v99.pt")
     with pytest.raises(FileFormatError, match="format version 99"):
-        predict(points, checkpoint=tmp_path / "v99.pt")
+        predict(synthetic_points, checkpoint=tmp_path / "v99.pt")
     with pytest.raises(InputError, match="device"):
-        predict(points, checkpoint=ckpt, device="gpu0")
+        predict(synthetic_points, checkpoint=tiny_checkpoint, device="gpu0")
 
 
-def test_cli_predict_writes_both_formats(tmp_path, ckpt, points):
+def test_cli_predict_writes_both_formats(tmp_path, tiny_checkpoint, synthetic_points):
     from gpnet.cli.main import main
 
-    np.save(tmp_path / "cloud.npy", points)
+    np.save(tmp_path / "cloud.npy", synthetic_points)
     for name in ("grasps.txt", "grasps.h5"):
         out = tmp_path / name
-        assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--checkpoint", str(ckpt), "--out", str(out),
+        assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--checkpoint", str(tiny_checkpoint), "--out", str(out),
                      "--max-grasps", "20"]) == 0
         sets = read_grasp_sets(out)
         assert list(sets) == ["cloud"] and len(sets["cloud"]) <= 20
-    direct = predict(points, checkpoint=ckpt, config=PredictConfig(max_grasps=20))
+    direct = predict(synthetic_points, checkpoint=tiny_checkpoint, config=PredictConfig(max_grasps=20))
     text = read_grasp_sets(tmp_path / "grasps.txt")["cloud"]
     assert len(text) == len(direct) > 0          # the default filters leave grasps to compare
     np.testing.assert_allclose(text.centres, direct.centres, atol=1e-9)
     h5 = read_grasp_sets(tmp_path / "grasps.h5")["cloud"]
     assert len(h5) == len(direct)
     np.testing.assert_allclose(h5.centres, direct.centres, atol=1e-9)
-    assert main(["predict", "--cloud", str(tmp_path / "nope.npy"), "--checkpoint", str(ckpt),
+    assert main(["predict", "--cloud", str(tmp_path / "nope.npy"), "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "x.txt")]) == 1
     assert main(["predict", "--out", str(tmp_path / "x.txt")]) == 1
 
@@ -193,7 +182,7 @@ def _top_down_view():
     return depth, mask, Camera(Intrinsics(f, f, 40.0, 30.0, w, h), pose), pose
 
 
-def test_cli_predict_from_rendered_object_and_depth(tmp_path, ckpt):
+def test_cli_predict_from_rendered_object_and_depth(tmp_path, tiny_checkpoint):
     from gpnet.cli.main import main
     from gpnet.render.files import write_view
     from gpnet.render.pybullet_renderer import View
@@ -203,23 +192,23 @@ def test_cli_predict_from_rendered_object_and_depth(tmp_path, ckpt):
     view = View(depth=depth, rgb=np.zeros(depth.shape + (3,), np.uint8), mask=mask, camera=camera)
     write_view(tmp_path / "obj" / "views" / "000", view, previews=False)
     # the tiny test network's grasps are not antipodal: the friction-cone check is off here
-    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "0", "--checkpoint", str(ckpt),
+    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "0", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "a.txt"), "--no-nms", "--friction-cone", "0"]) == 0
-    direct = predict(object_points(view), checkpoint=ckpt, config=PredictConfig(nms=False, friction_cone_deg=0.0),
+    direct = predict(object_points(view), checkpoint=tiny_checkpoint, config=PredictConfig(nms=False, friction_cone_deg=0.0),
                      camera_position=camera.position)  # the CLI knows the folder's camera
     assert len(direct) > 0
     np.testing.assert_allclose(read_grasp_sets(tmp_path / "a.txt")["obj"].centres, direct.centres, atol=1e-9)
     np.save(tmp_path / "depth.npy", np.where(mask == 0, depth, 0).astype(np.float32))
     np.save(tmp_path / "pose.npy", pose)
     assert main(["predict", "--depth", str(tmp_path / "depth.npy"), "--intrinsics", "200,200,40,30",
-                 "--camera-pose", str(tmp_path / "pose.npy"), "--checkpoint", str(ckpt), "--no-nms",
+                 "--camera-pose", str(tmp_path / "pose.npy"), "--checkpoint", str(tiny_checkpoint), "--no-nms",
                  "--friction-cone", "0", "--out", str(tmp_path / "b.h5")]) == 0
     np.testing.assert_allclose(read_grasp_sets(tmp_path / "b.h5")["depth"].centres, direct.centres, atol=1e-6)
-    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "3", "--checkpoint", str(ckpt),
+    assert main(["predict", "--object", str(tmp_path / "obj"), "--view", "3", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "c.txt")]) == 1
 
 
-def test_friction_cone_check_keeps_axes_along_the_inward_normal(ckpt, points):
+def test_friction_cone_check_keeps_axes_along_the_inward_normal(tiny_checkpoint, synthetic_points):
     from gpnet.model.inference import inside_friction_cone
 
     rng = np.random.default_rng(0)
@@ -240,20 +229,20 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(ckpt, points):
     # in predict: every kept grasp passes, and the check only removes grasps
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
                           friction_cone_deg=0.0)
-    everything = predict(points, checkpoint=ckpt, config=loose)
-    checked = predict(points, checkpoint=ckpt, config=loose.replace(friction_cone_deg=60.0))
+    everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
+    checked = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(friction_cone_deg=60.0))
     assert 0 < len(checked) < len(everything)
     from gpnet.model.inference import load_model
     from gpnet.model.network import prepare_cloud
 
-    x = prepare_cloud(points, load_model(ckpt).config).double()          # the cloud predict saw
+    x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double()          # the cloud predict saw
     near = torch.cdist(torch.tensor(checked.contacts[:, 0]), x).argmin(1)
     assert inside_friction_cone(x, near, torch.tensor(checked.centres), 60.0 + 1.0).all()
     with pytest.raises(Exception, match="friction_cone_deg"):
         PredictConfig(friction_cone_deg=-1.0)
 
 
-def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
+def test_occlusion_check_keeps_only_grasps_the_view_could_check(tiny_checkpoint, synthetic_points):
     from gpnet.grasp.occlusion import occluded_fraction
     from gpnet.gripper import load_gripper
     from gpnet.model.inference import load_model
@@ -261,15 +250,15 @@ def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
                           friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
-    camera = np.asarray(points, np.float64).mean(0) + [0.4, 0.1, 0.3]
-    everything = predict(points, checkpoint=ckpt, config=loose, camera_position=camera)
-    assert len(predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2))) == len(everything), \
+    camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
+    everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose, camera_position=camera)
+    assert len(predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(max_occluded=0.2))) == len(everything), \
         "without a camera position the check cannot run and removes nothing"
-    x = prepare_cloud(points, load_model(ckpt).config).double().numpy()   # the cloud predict saw
+    x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double().numpy()   # the cloud predict saw
     hidden = occluded_fraction(everything, load_gripper(), x, camera).max(axis=1)
     assert hidden.min() < 0.2 < hidden.max()
     timings = {}
-    checked = predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2), camera_position=camera,
+    checked = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(max_occluded=0.2), camera_position=camera,
                       timings=timings)
     assert timings["num_occlusion_fallback"] == 0   # the grasps the view could check, their scores untouched
     assert {"collision", "occlusion", "nms"} <= set(timings)
@@ -277,16 +266,16 @@ def test_occlusion_check_keeps_only_grasps_the_view_could_check(ckpt, points):
     np.testing.assert_allclose(checked.scores, everything.scores[hidden <= 0.2])
 
 
-def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(ckpt, points, monkeypatch):
+def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(tiny_checkpoint, synthetic_points, monkeypatch):
     import gpnet.grasp.occlusion as occlusion
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
                           friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
-    everything = predict(points, checkpoint=ckpt, config=loose)
+    everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     hidden = np.random.default_rng(0).uniform(0.3, 1.0, len(everything))     # every grasp over the limit
     monkeypatch.setattr(occlusion, "occluded_fraction", lambda grasps, *a, **k: np.stack([hidden] * 3, 1))
     timings = {}
-    kept = predict(points, checkpoint=ckpt, config=loose.replace(max_occluded=0.2), camera_position=[0.5, 0.0, 0.3],
+    kept = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(max_occluded=0.2), camera_position=[0.5, 0.0, 0.3],
                    timings=timings)
     assert timings["num_occlusion_fallback"] == 1
     discounted = everything.scores * (1.0 - hidden)
@@ -295,31 +284,31 @@ def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(ckp
     np.testing.assert_allclose(kept.centres, everything.centres[order])
 
 
-def test_occlusion_inputs_are_checked(ckpt, points, tmp_path, capsys):
+def test_occlusion_inputs_are_checked(tiny_checkpoint, synthetic_points, tmp_path, capsys):
     from gpnet.cli.main import main
 
     with pytest.raises(InputError, match="camera_position"):
-        predict(points, checkpoint=ckpt, camera_position=[0.0, np.nan, 1.0])
-    np.save(tmp_path / "cloud.npy", points)
+        predict(synthetic_points, checkpoint=tiny_checkpoint, camera_position=[0.0, np.nan, 1.0])
+    np.save(tmp_path / "cloud.npy", synthetic_points)
     out = str(tmp_path / "g.h5")
     assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--camera-position", "0.5,0,0.3",
-                 "--checkpoint", str(ckpt), "--out", out]) == 0
+                 "--checkpoint", str(tiny_checkpoint), "--out", out]) == 0
     assert main(["predict", "--cloud", str(tmp_path / "cloud.npy"), "--camera-position", "0.5,0",
-                 "--checkpoint", str(ckpt), "--out", out]) != 0
+                 "--checkpoint", str(tiny_checkpoint), "--out", out]) != 0
     assert "--camera-position" in capsys.readouterr().err
     assert main(["predict", "--data", str(tmp_path), "--object-id", "x", "--camera-position", "0.5,0,0.3",
-                 "--checkpoint", str(ckpt), "--out", out]) != 0
+                 "--checkpoint", str(tiny_checkpoint), "--out", out]) != 0
     assert "for --cloud only" in capsys.readouterr().err
     with pytest.raises(Exception, match="max_occluded"):
         PredictConfig(max_occluded=1.5)
 
 
-def test_pitch_samples_score_every_pitch_of_each_decoded_pair(ckpt, points):
+def test_pitch_samples_score_every_pitch_of_each_decoded_pair(tiny_checkpoint, synthetic_points):
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
                           friction_cone_deg=0.0, pitch_samples=0)
     one, many = {}, {}
-    base = predict(points, checkpoint=ckpt, config=loose, timings=one)
-    spread = predict(points, checkpoint=ckpt, config=loose.replace(pitch_samples=4), timings=many)
+    base = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose, timings=one)
+    spread = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(pitch_samples=4), timings=many)
     assert len(base) > 0 and many["num_scored"] == 5 * one["num_scored"]
     assert len(spread) == 5 * len(base)
     # each decoded (contact, centre) pair now comes with the regressed pitch and cos θ = ±0.25, ±0.75

@@ -19,18 +19,8 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
-def ckpt(tiny_checkpoint):
-    return tiny_checkpoint
-
-
-@pytest.fixture(scope="module")
-def prepared(tmp_path_factory):
-    from gpnet.objects import prepare_object
-    from gpnet.objects.bundled import bundled_objects
-
-    root = tmp_path_factory.mktemp("objects")
-    sources = bundled_objects(root / "sources", count=1, seed=0)  # box-s0-000
-    return prepare_object(sources / "box-s0-000.obj", root / "prepared", object_id="box-s0-000")
+def prepared(prepared_bundled):
+    return prepared_bundled("box-s0-000")
 
 
 @pytest.fixture(scope="module")
@@ -62,19 +52,19 @@ def test_view_cloud_is_the_recentred_scene_seen_by_camera_n(prepared, observed):
     assert not np.array_equal(other.view.camera.extrinsics, observed.view.camera.extrinsics)
 
 
-def test_cli_predict_prepared_object_writes_gpnet_text(tmp_path, ckpt, prepared, observed):
+def test_cli_predict_prepared_object_writes_gpnet_text(tmp_path, tiny_checkpoint, prepared, observed):
     out = tmp_path / "grasps.txt"
-    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(ckpt),
+    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(tiny_checkpoint),
                  "--out", str(out)]) == 0
     sets = read_gpnet_text(out)
     assert list(sets) == [prepared.root.name]
-    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
+    direct = predict(observed.points, checkpoint=tiny_checkpoint, camera_position=observed.view.camera.position)
     assert len(direct) > 0
     got = sets[prepared.root.name]
     assert len(got) == len(direct)
     np.testing.assert_allclose(got.centres, direct.centres, atol=1e-9)
     np.testing.assert_allclose(np.abs(np.einsum("nij,nij->n", got.rotations, direct.rotations)), 3.0, atol=1e-6)
-    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(ckpt),
+    assert main(["predict", "--object", str(prepared.root), "--view", "1", *SIZE, "--checkpoint", str(tiny_checkpoint),
                  "--object-id", "renamed", "--max-grasps", "3", "--out", str(tmp_path / "g.h5")]) == 0
     h5 = read_grasp_sets(tmp_path / "g.h5")
     assert list(h5) == ["renamed"] and len(h5["renamed"]) == min(3, len(direct))
@@ -107,43 +97,43 @@ def _record_of_view(object_id, observed, prepared):
         image_size=(w, h), versions={"gpnet": "test"})
 
 
-def test_cli_predict_dataset_view_matches_the_rendered_cloud(tmp_path, ckpt, prepared, observed, capsys):
+def test_cli_predict_dataset_view_matches_the_rendered_cloud(tmp_path, tiny_checkpoint, prepared, observed, capsys):
     from gpnet.data.records import write_record
 
     data = tmp_path / "ds"
     write_record(data / "objects" / "box.h5", _record_of_view("box", observed, prepared))
     out = tmp_path / "d.txt"
-    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "0", "--checkpoint", str(ckpt),
+    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "0", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(out)]) == 0
-    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
+    direct = predict(observed.points, checkpoint=tiny_checkpoint, camera_position=observed.view.camera.position)
     got = read_gpnet_text(out)["box"]
     assert len(got) == len(direct) > 0
     np.testing.assert_allclose(got.centres, direct.centres, atol=1e-6)
     capsys.readouterr()
-    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "1", "--checkpoint", str(ckpt),
+    assert main(["predict", "--data", str(data), "--object-id", "box", "--view", "1", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "e.txt")]) == 1
     assert "has 1 views" in capsys.readouterr().err
-    assert main(["predict", "--data", str(data), "--object-id", "nope", "--checkpoint", str(ckpt),
+    assert main(["predict", "--data", str(data), "--object-id", "nope", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "e.txt")]) == 1
     assert "no object 'nope'" in capsys.readouterr().err
-    assert main(["predict", "--data", str(data), "--checkpoint", str(ckpt), "--out", str(tmp_path / "e.txt")]) == 1
+    assert main(["predict", "--data", str(data), "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "e.txt")]) == 1
     assert "--object-id" in capsys.readouterr().err
     assert not (tmp_path / "e.txt").exists()
 
 
-def test_bad_view_and_bad_folder_give_one_line_errors(tmp_path, ckpt, prepared, capsys):
-    assert main(["predict", "--object", str(prepared.root), "--view", "-1", "--checkpoint", str(ckpt),
+def test_bad_view_and_bad_folder_give_one_line_errors(tmp_path, tiny_checkpoint, prepared, capsys):
+    assert main(["predict", "--object", str(prepared.root), "--view", "-1", "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "x.txt")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error:") and "--view" in err and len(err.strip().splitlines()) == 1
     (tmp_path / "empty").mkdir()
-    assert main(["predict", "--object", str(tmp_path / "empty"), "--checkpoint", str(ckpt),
+    assert main(["predict", "--object", str(tmp_path / "empty"), "--checkpoint", str(tiny_checkpoint),
                  "--out", str(tmp_path / "x.txt")]) == 1
     assert "neither a prepared object" in capsys.readouterr().err
     assert not (tmp_path / "x.txt").exists()
 
 
-def test_default_checkpoint_is_used_and_its_absence_is_one_clear_error(tmp_path, ckpt, prepared, observed,
+def test_default_checkpoint_is_used_and_its_absence_is_one_clear_error(tmp_path, tiny_checkpoint, prepared, observed,
                                                                        monkeypatch, capsys):
     import gpnet.model.checkpoint as checkpoint
 
@@ -156,8 +146,8 @@ def test_default_checkpoint_is_used_and_its_absence_is_one_clear_error(tmp_path,
     assert not (tmp_path / "x.txt").exists()
     with pytest.raises(GpnetError, match="no such checkpoint"):
         gpnet.predict(observed.points, checkpoint=tmp_path / "other.pt")
-    monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", ckpt)
-    default, named = gpnet.predict(observed.points), gpnet.predict(observed.points, checkpoint=ckpt)
+    monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", tiny_checkpoint)
+    default, named = gpnet.predict(observed.points), gpnet.predict(observed.points, checkpoint=tiny_checkpoint)
     assert len(default) == len(named) > 0          # the default filters leave grasps to compare
     np.testing.assert_array_equal(default.centres, named.centres)
 
@@ -181,7 +171,7 @@ def test_shipped_checkpoint_loads_and_predicts_by_default(observed):
     assert np.all(np.diff(grasps.scores) <= 0) and np.all(grasps.scores >= PredictConfig().score_threshold)
     assert np.all(grasps.widths < 0.085)
 
-def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prepared, observed, capsys):
+def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, tiny_checkpoint, prepared, observed, capsys):
     from gpnet.data.records import write_record
     from gpnet.data.splits import write_splits
 
@@ -190,14 +180,14 @@ def test_cli_predicts_every_object_of_a_split_into_one_file(tmp_path, ckpt, prep
         write_record(data / "objects" / f"{name}.h5", _record_of_view(name, observed, prepared))
     write_splits(data, {"train": ["a"], "test": ["b", "c"]})
     out = tmp_path / "split.h5"
-    assert main(["predict", "--data", str(data), "--split", "test", "--checkpoint", str(ckpt), "--out", str(out)]) == 0
+    assert main(["predict", "--data", str(data), "--split", "test", "--checkpoint", str(tiny_checkpoint), "--out", str(out)]) == 0
     sets = read_grasp_sets(out)
     assert list(sets) == ["b", "c"]
-    direct = predict(observed.points, checkpoint=ckpt, camera_position=observed.view.camera.position)
+    direct = predict(observed.points, checkpoint=tiny_checkpoint, camera_position=observed.view.camera.position)
     assert len(direct) > 0                          # the default filters leave grasps to compare
     for name in ("b", "c"):
         assert len(sets[name]) == len(direct)
         np.testing.assert_allclose(sets[name].centres, direct.centres, atol=1e-9)
     capsys.readouterr()
-    assert main(["predict", "--data", str(data), "--split", "val", "--checkpoint", str(ckpt), "--out", str(out)]) == 1
+    assert main(["predict", "--data", str(data), "--split", "val", "--checkpoint", str(tiny_checkpoint), "--out", str(out)]) == 1
     assert "--split must be" in capsys.readouterr().err

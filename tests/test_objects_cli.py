@@ -9,9 +9,7 @@ from gpnet.cli.main import main
 from gpnet.objects import load_prepared, synthesize
 
 
-@pytest.fixture(autouse=True)
-def _private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("GPNET_CACHE_DIR", str(tmp_path / "gpnet-cache"))
+pytestmark = pytest.mark.usefixtures("private_cache")
 
 
 def test_prepare_batch_reports_failures_and_skips(tmp_path, capsys):

@@ -19,9 +19,7 @@ from gpnet.objects.decompose import (
 )
 
 
-@pytest.fixture(autouse=True)
-def _private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("GPNET_CACHE_DIR", str(tmp_path / "gpnet-cache"))
+pytestmark = pytest.mark.usefixtures("private_cache")
 
 
 def l_shape() -> trimesh.Trimesh:

@@ -16,9 +16,7 @@ import gpnet.objects.prepare as prepare_module
 from gpnet.objects.prepare import prepare, prepare_batch
 
 
-@pytest.fixture(autouse=True)
-def _private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("GPNET_CACHE_DIR", str(tmp_path / "gpnet-cache"))
+pytestmark = pytest.mark.usefixtures("private_cache")
 
 
 def _write(mesh: trimesh.Trimesh, path):

@@ -244,7 +244,6 @@ def test_text_stl_and_latin1_obj_still_load(tmp_path):
 
 # ------------------------------------------------------------------ GPNet's 196 training meshes
 @pytest.mark.slow
-@pytest.mark.shared
 def test_all_training_meshes_prepare_no_worse_with_repair(tmp_path, shared_dir):
     """Without repair (the behaviour before it) and with it: every mesh that prepared still
     prepares with the same parts count and volume within 1 %; none is refused after."""

@@ -32,16 +32,9 @@ from gpnet.render import (
 )
 from gpnet.parallel import PerProcess
 from gpnet.render import blender_renderer
+from render_scenes import BOX, body_pose, camera_rays
 
-BOX = (0.10, 0.06, 0.04)
 FAST = RenderConfig(backend="blender", blender=BlenderConfig(samples=2))
-
-
-def _pose(yaw_deg=0.0, xyz=(0.0, 0.0, 0.0), rot=None):
-    t = np.eye(4)
-    t[:3, :3] = rot if rot is not None else Rotation.from_euler("z", yaw_deg, degrees=True).as_matrix()
-    t[:3, 3] = xyz
-    return t
 
 
 def _camera(width=160, height=120, eye=(0.25, -0.3, 0.45), target=(0.0, 0.0, 0.02), principal=None):
@@ -51,35 +44,12 @@ def _camera(width=160, height=120, eye=(0.25, -0.3, 0.45), target=(0.0, 0.0, 0.0
     return Camera(intr, look_at(np.array([eye]), np.array([target]))[0])
 
 
-def _rays(camera: Camera):
-    intr = camera.intrinsics
-    v, u = np.indices(intr.shape, dtype=np.float64)
-    dirs_c = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], -1).reshape(-1, 3)
-    return np.broadcast_to(camera.position, dirs_c.shape), dirs_c @ camera.extrinsics[:3, :3].T  # camera-z of dir is 1
-
-
 def _agreement(a, b, label=0):
     """``(silhouette IoU, median |depth difference| (m) on both silhouettes)`` of two views."""
     sa, sb = a.mask == label, b.mask == label
     both = sa & sb
     return (both.sum() / max((sa | sb).sum(), 1),
             float(np.median(np.abs(a.depth[both].astype(np.float64) - b.depth[both]))))
-
-
-@pytest.fixture(scope="module")
-def meshes(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("blender_meshes")
-    box = trimesh.creation.box(extents=BOX)
-    box.export(folder / "box.obj")
-    trimesh.creation.icosphere(subdivisions=3, radius=0.04).export(folder / "sphere.obj")
-    (folder / "box.urdf").write_text(
-        '<?xml version="1.0"?><robot name="box"><link name="base">'
-        '<inertial><origin xyz="0.01 0.02 -0.005" rpy="0.3 0 0.2"/><mass value="0.1"/>'
-        '<inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial>'
-        '<visual><origin xyz="0 0 0"/><geometry><mesh filename="box.obj"/></geometry></visual>'
-        "</link></robot>"
-    )
-    return {"folder": folder, "box": box}
 
 
 @pytest.fixture(scope="module")
@@ -116,10 +86,10 @@ def fresh_workers():
     return PerProcess(blender_renderer.BlenderWorker, healthy=blender_renderer.BlenderWorker.alive)
 
 
-def test_missing_blender_python_is_one_clear_error(monkeypatch, meshes, tmp_path):
+def test_missing_blender_python_is_one_clear_error(monkeypatch, render_meshes, tmp_path):
     monkeypatch.setattr(blender_renderer, "_WORKERS", fresh_workers())
     monkeypatch.setenv(blender_renderer.ENV_PYTHON, str(tmp_path / "no-python"))
-    scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", _pose(0.0, (0, 0, BOX[2] / 2))),))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "box.obj", body_pose(0.0, (0, 0, BOX[2] / 2))),))
     with pytest.raises(SetupError, match="GPNET_BLENDER_PYTHON=.*is not a file.*pip install \"bpy==5.0.1\""):
         render_view(scene, _camera(), FAST)
     monkeypatch.delenv(blender_renderer.ENV_PYTHON)
@@ -128,7 +98,7 @@ def test_missing_blender_python_is_one_clear_error(monkeypatch, meshes, tmp_path
         render_view(scene, _camera(), FAST)
 
 
-def test_python_without_bpy_is_one_clear_error(monkeypatch, meshes):
+def test_python_without_bpy_is_one_clear_error(monkeypatch, render_meshes):
     try:
         import bpy  # noqa: F401
         pytest.skip("this Python has bpy")
@@ -137,23 +107,23 @@ def test_python_without_bpy_is_one_clear_error(monkeypatch, meshes):
     monkeypatch.setattr(blender_renderer, "_WORKERS", fresh_workers())
     monkeypatch.setenv(blender_renderer.ENV_PYTHON, sys.executable)
     with pytest.raises(SetupError, match="cannot run Blender .*bpy.*set it up with"):
-        render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", np.eye(4)),)), _camera(), FAST)
+        render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.obj", np.eye(4)),)), _camera(), FAST)
 
 
-def test_blender_needs_square_pixels(meshes):
+def test_blender_needs_square_pixels(render_meshes):
     intr = Intrinsics(200.0, 210.0, 79.5, 59.5, 160, 120)
     cam = Camera(intr, look_at(np.array([[0.25, -0.3, 0.45]]), np.zeros((1, 3)))[0])
     with pytest.raises(InputError, match="square pixels"):
-        render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", np.eye(4)),)), cam, FAST)
+        render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.obj", np.eye(4)),)), cam, FAST)
 
 
-def test_urdf_visuals_are_read_in_the_link_frame(meshes, tmp_path):
+def test_urdf_visuals_are_read_in_the_link_frame(render_meshes, tmp_path):
     (tmp_path / "two.urdf").write_text(
         '<robot name="r"><link name="l">'
         '<visual><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/><geometry><box size="0.2 0.1 0.05"/></geometry>'
         '<material name="m"><color rgba="0.1 0.2 0.3 1"/></material></visual>'
         '<visual><geometry><mesh filename="box.obj" scale="2 2 2"/></geometry></visual></link></robot>')
-    (tmp_path / "box.obj").write_bytes((meshes["folder"] / "box.obj").read_bytes())
+    (tmp_path / "box.obj").write_bytes((render_meshes["folder"] / "box.obj").read_bytes())
     vertices, faces, rgba = blender_renderer.urdf_visual_mesh(tmp_path / "two.urdf")
     assert rgba == (0.1, 0.2, 0.3, 1.0) and len(faces) == 24
     np.testing.assert_allclose(vertices[:8].min(0), [0.05, -0.1, -0.025], atol=1e-12)  # the box turned 90° about z
@@ -161,16 +131,16 @@ def test_urdf_visuals_are_read_in_the_link_frame(meshes, tmp_path):
 
 
 # -- Blender -------------------------------------------------------------------------------
-def test_box_depth_and_mask_at_a_known_pose(blender, meshes):
+def test_box_depth_and_mask_at_a_known_pose(blender, render_meshes):
     """Depth against the analytic planes of the box top and the table, the mask against the
     ray-cast silhouette, and both against the pybullet backend."""
-    pose = _pose(25.0, (0.01, -0.015, BOX[2] / 2))
-    scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", pose),))
+    pose = body_pose(25.0, (0.01, -0.015, BOX[2] / 2))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "box.obj", pose),))
     cam = _camera(principal=(75.3, 63.7))  # off-centre principal point: the shift conversion
     view = render_view(scene, cam, FAST)
     assert view.depth.dtype == np.float32 and view.rgb.dtype == np.uint8 and view.mask.dtype == np.int32
-    origins, dirs = _rays(cam)
-    box = meshes["box"].copy()
+    origins, dirs = camera_rays(cam)
+    box = render_meshes["box"].copy()
     box.apply_transform(pose)
     silhouette = box.ray.intersects_any(origins, dirs).reshape(cam.intrinsics.shape)
     got = view.mask == 0
@@ -190,9 +160,9 @@ def test_box_depth_and_mask_at_a_known_pose(blender, meshes):
     assert iou >= 0.98 and median <= 0.5e-3, (iou, median)
 
 
-def test_views_are_seeded_and_batched(blender, meshes):
-    pose = _pose(-10.0, (0.0, 0.0, BOX[2] / 2))
-    scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", pose),))
+def test_views_are_seeded_and_batched(blender, render_meshes):
+    pose = body_pose(-10.0, (0.0, 0.0, BOX[2] / 2))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "box.obj", pose),))
     cams = [_camera(96, 72), _camera(96, 72, eye=(-0.3, 0.2, 0.4))]
     batch = render_views(scene, cams, FAST)
     single = render_view(scene, cams[1], FAST)
@@ -206,15 +176,15 @@ def test_views_are_seeded_and_batched(blender, meshes):
     assert box_rgb[0] > box_rgb[2] + 40 and np.ptp(table_rgb) < 12 and table_rgb.mean() > 60
 
 
-def test_two_bodies_urdf_and_colours(blender, meshes):
+def test_two_bodies_urdf_and_colours(blender, render_meshes):
     cam = _camera(120, 90)
-    box_pose = _pose(15.0, (-0.06, 0.0, BOX[2] / 2))
-    sphere = SceneBody(meshes["folder"] / "sphere.obj", _pose(0.0, (0.06, 0.0, 0.04)), rgba=(0.1, 0.2, 0.9, 1.0))
-    both = render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", box_pose), sphere)), cam, FAST)
+    box_pose = body_pose(15.0, (-0.06, 0.0, BOX[2] / 2))
+    sphere = SceneBody(render_meshes["folder"] / "sphere.obj", body_pose(0.0, (0.06, 0.0, 0.04)), rgba=(0.1, 0.2, 0.9, 1.0))
+    both = render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.obj", box_pose), sphere)), cam, FAST)
     assert {0, 1, MASK_TABLE} <= set(np.unique(both.mask))
     assert both.rgb[both.mask == 1][:, 2].mean() > both.rgb[both.mask == 1][:, 0].mean()
     assert both.rgb[both.mask == 0][:, 0].mean() > both.rgb[both.mask == 0][:, 2].mean()
-    by_urdf = render_view(RenderScene((SceneBody(meshes["folder"] / "box.urdf", box_pose), sphere)), cam, FAST)
+    by_urdf = render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.urdf", box_pose), sphere)), cam, FAST)
     assert np.array_equal(by_urdf.mask, both.mask) and np.array_equal(by_urdf.depth, both.depth)
     no_table = render_view(RenderScene((sphere,)), cam, FAST.replace(table=False))
     assert set(np.unique(no_table.mask)) == {0, MASK_BACKGROUND}
@@ -230,7 +200,7 @@ def test_synth_objects_agree_with_pybullet(blender, category, tmp_path):
 
     (mesh_path,) = write_synthesized(category, 1, 0, tmp_path)
     mesh = trimesh.load(mesh_path, force="mesh")
-    pose = _pose(rot=Rotation.from_euler("zx", (35, 8), degrees=True).as_matrix())
+    pose = body_pose(rot=Rotation.from_euler("zx", (35, 8), degrees=True).as_matrix())
     pose[2, 3] = 0.01 - (mesh.vertices @ pose[:3, :3].T)[:, 2].min()
     scene = RenderScene((SceneBody(mesh_path, pose),))
     cams = sample_cameras(3, np.random.default_rng(2), ViewConfig())

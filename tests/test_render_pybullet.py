@@ -23,40 +23,7 @@ from gpnet.render import (
     render_view,
     sample_cameras,
 )
-
-BOX = (0.10, 0.06, 0.04)
-
-
-def _pose(yaw_deg=0.0, xyz=(0.0, 0.0, 0.0), rot=None):
-    t = np.eye(4)
-    t[:3, :3] = rot if rot is not None else Rotation.from_euler("z", yaw_deg, degrees=True).as_matrix()
-    t[:3, 3] = xyz
-    return t
-
-
-@pytest.fixture(scope="module")
-def meshes(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("render_meshes")
-    box = trimesh.creation.box(extents=BOX)
-    box.export(folder / "box.obj")
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
-    sphere.export(folder / "sphere.obj")
-    a = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
-    a.apply_translation((-0.04, 0.0, 0.02))
-    b = trimesh.creation.cylinder(radius=0.02, height=0.08, sections=32)
-    b.apply_translation((0.04, 0.0, 0.04))
-    trimesh.Scene({"a": a, "b": b}).export(folder / "two_parts.obj")  # two `o` groups
-    capsule = trimesh.creation.capsule(height=0.08, radius=0.025, count=(24, 24))
-    capsule.export(folder / "capsule.obj")
-    (folder / "box.urdf").write_text(
-        '<?xml version="1.0"?><robot name="box"><link name="base">'
-        '<inertial><origin xyz="0.01 0.02 -0.005" rpy="0.3 0 0.2"/><mass value="0.1"/>'
-        '<inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial>'
-        '<visual><origin xyz="0 0 0"/><geometry><mesh filename="box.obj"/></geometry></visual>'
-        "</link></robot>"
-    )
-    return {"folder": folder, "box": box, "sphere": sphere, "two_parts": trimesh.util.concatenate([a, b]), "capsule": capsule}
-
+from render_scenes import BOX, body_pose, camera_rays
 
 def _camera(width=200, height=150, eye=(0.25, -0.3, 0.45), target=(0.0, 0.0, 0.02), principal=None):
     intr = Intrinsics.from_fov(width, height, 45.0)
@@ -65,26 +32,18 @@ def _camera(width=200, height=150, eye=(0.25, -0.3, 0.45), target=(0.0, 0.0, 0.0
     return Camera(intr, look_at(np.array([eye]), np.array([target]))[0])
 
 
-def _rays(camera: Camera):
-    intr = camera.intrinsics
-    v, u = np.indices(intr.shape, dtype=np.float64)
-    dirs_c = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], -1).reshape(-1, 3)
-    dirs_w = dirs_c @ camera.extrinsics[:3, :3].T
-    return np.broadcast_to(camera.position, dirs_w.shape), dirs_w  # camera-z of dir is 1
-
-
 def _silhouette(mesh: trimesh.Trimesh, camera: Camera) -> np.ndarray:
-    origins, dirs = _rays(camera)
+    origins, dirs = camera_rays(camera)
     return mesh.ray.intersects_any(origins, dirs).reshape(camera.intrinsics.shape)
 
 
-def test_box_depth_matches_analytic(meshes):
-    pose = _pose(25.0, (0.01, -0.015, BOX[2] / 2))
-    scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", pose),))
+def test_box_depth_matches_analytic(render_meshes):
+    pose = body_pose(25.0, (0.01, -0.015, BOX[2] / 2))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "box.obj", pose),))
     cam = _camera(principal=(90.3, 81.7))
     view = render_view(scene, cam)
-    origins, dirs = _rays(cam)
-    box = meshes["box"].copy()
+    origins, dirs = camera_rays(cam)
+    box = render_meshes["box"].copy()
     box.apply_transform(pose)
     misses_box = ~box.ray.intersects_any(origins, dirs)
     checked = 0
@@ -103,10 +62,10 @@ def test_box_depth_matches_analytic(meshes):
     assert checked > 1000
 
 
-def test_rendered_pixel_world_round_trip(meshes):
-    pose = _pose(-10.0, (0.0, 0.0, BOX[2] / 2))
+def test_rendered_pixel_world_round_trip(render_meshes):
+    pose = body_pose(-10.0, (0.0, 0.0, BOX[2] / 2))
     cam = _camera(width=160, height=120)
-    view = render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", pose),)), cam)
+    view = render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.obj", pose),)), cam)
     v, u = np.nonzero(view.mask == 0)
     uv = np.c_[u, v].astype(np.float64)
     world = cam.unproject(uv, view.depth[v, u])
@@ -114,19 +73,19 @@ def test_rendered_pixel_world_round_trip(meshes):
     np.testing.assert_allclose(uv_back, uv, atol=1e-6)
     np.testing.assert_allclose(z_back, view.depth[v, u], rtol=1e-6)
     # Every back-projected pixel lies on the box surface (within 2 mm).
-    box = meshes["box"].copy()
+    box = render_meshes["box"].copy()
     box.apply_transform(pose)
     _, dist, _ = trimesh.proximity.closest_point(box, world)
     assert dist.max() < 2e-3
 
 
 @pytest.mark.parametrize("size", [(160, 120), (97, 75)])
-def test_mask_matches_raycast_silhouette(meshes, size):
+def test_mask_matches_raycast_silhouette(render_meshes, size):
     rot = Rotation.from_euler("zyx", (30, 10, -5), degrees=True).as_matrix()
-    pose = _pose(rot=rot, xyz=(0.005, 0.01, 0.01))
+    pose = body_pose(rot=rot, xyz=(0.005, 0.01, 0.01))
     cam = _camera(*size, principal=(size[0] / 2 - 3.2, size[1] / 2 + 1.7))
-    view = render_view(RenderScene((SceneBody(meshes["folder"] / "two_parts.obj", pose),)), cam, RenderConfig(table=False))
-    mesh = meshes["two_parts"].copy()
+    view = render_view(RenderScene((SceneBody(render_meshes["folder"] / "two_parts.obj", pose),)), cam, RenderConfig(table=False))
+    mesh = render_meshes["two_parts"].copy()
     mesh.apply_transform(pose)
     expected = _silhouette(mesh, cam)
     got = view.mask == 0
@@ -135,11 +94,11 @@ def test_mask_matches_raycast_silhouette(meshes, size):
     assert np.all(view.depth[view.mask == MASK_BACKGROUND] == 0) and np.all(view.depth[got] > 0)
 
 
-def test_object_points_lie_on_the_mesh(meshes):
+def test_object_points_lie_on_the_mesh(render_meshes):
     rot = Rotation.from_euler("xz", (90, 40), degrees=True).as_matrix()  # capsule lying down
-    pose = _pose(rot=rot, xyz=(0.0, 0.0, 0.025))
-    scene = RenderScene((SceneBody(meshes["folder"] / "capsule.obj", pose),))
-    mesh = meshes["capsule"].copy()
+    pose = body_pose(rot=rot, xyz=(0.0, 0.0, 0.025))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "capsule.obj", pose),))
+    mesh = render_meshes["capsule"].copy()
     mesh.apply_transform(pose)
     cams = sample_cameras(3, np.random.default_rng(0), ViewConfig(width=160, height=120))
     for cam in cams:
@@ -154,8 +113,8 @@ def test_object_points_lie_on_the_mesh(meshes):
         assert np.all(table_cut[:, 2] > 0.002)
 
 
-def test_analytic_table_matches_rasterised_table(meshes):
-    scene = RenderScene((SceneBody(meshes["folder"] / "sphere.obj", _pose(0.0, (0.0, 0.0, 0.04))),))
+def test_analytic_table_matches_rasterised_table(render_meshes):
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "sphere.obj", body_pose(0.0, (0.0, 0.0, 0.04))),))
     for cam in sample_cameras(2, np.random.default_rng(5), ViewConfig(width=120, height=90, elevation_deg=(10.0, 80.0))):
         fast = render_view(scene, cam, RenderConfig(table_mode="analytic", table_half_extent=0.3))
         slow = render_view(scene, cam, RenderConfig(table_mode="mesh", table_half_extent=0.3))
@@ -169,27 +128,27 @@ def test_analytic_table_matches_rasterised_table(meshes):
         assert set(np.unique(fast.mask)) == {0, MASK_TABLE, MASK_BACKGROUND}
 
 
-def test_table_hides_what_is_below_it(meshes):
+def test_table_hides_what_is_below_it(render_meshes):
     """A camera below the table sees the table's underside, not an object resting on it."""
-    scene = RenderScene((SceneBody(meshes["folder"] / "sphere.obj", _pose(0.0, (0.0, 0.0, 0.04))),))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "sphere.obj", body_pose(0.0, (0.0, 0.0, 0.04))),))
     cam = Camera(Intrinsics.from_fov(80, 60, 45.0), look_at(np.array([[0.3, 0.0, -0.2]]), np.zeros((1, 3)))[0])
     view = render_view(scene, cam)
     assert not (view.mask == 0).any() and (view.mask == MASK_TABLE).mean() > 0.5
 
 
-def test_urdf_body_is_placed_by_its_link_frame(meshes):
-    pose = _pose(15.0, (0.02, 0.0, BOX[2] / 2))
+def test_urdf_body_is_placed_by_its_link_frame(render_meshes):
+    pose = body_pose(15.0, (0.02, 0.0, BOX[2] / 2))
     cam = _camera(width=120, height=90)
-    by_mesh = render_view(RenderScene((SceneBody(meshes["folder"] / "box.obj", pose),)), cam)
-    by_urdf = render_view(RenderScene((SceneBody(meshes["folder"] / "box.urdf", pose),)), cam)
+    by_mesh = render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.obj", pose),)), cam)
+    by_urdf = render_view(RenderScene((SceneBody(render_meshes["folder"] / "box.urdf", pose),)), cam)
     assert np.array_equal(by_mesh.mask, by_urdf.mask)
     np.testing.assert_allclose(by_mesh.depth, by_urdf.depth, atol=1e-5)
 
 
-def test_two_bodies_labels_and_cache(meshes):
+def test_two_bodies_labels_and_cache(render_meshes):
     cam = _camera(width=120, height=90)
-    box = SceneBody(meshes["folder"] / "box.obj", _pose(0.0, (-0.06, 0.0, BOX[2] / 2)))
-    sphere = SceneBody(meshes["folder"] / "sphere.obj", _pose(0.0, (0.06, 0.0, 0.04)), rgba=(0.1, 0.2, 0.9, 1.0))
+    box = SceneBody(render_meshes["folder"] / "box.obj", body_pose(0.0, (-0.06, 0.0, BOX[2] / 2)))
+    sphere = SceneBody(render_meshes["folder"] / "sphere.obj", body_pose(0.0, (0.06, 0.0, 0.04)), rgba=(0.1, 0.2, 0.9, 1.0))
     sphere_only = RenderScene((SceneBody(sphere.path, sphere.pose, sphere.rgba),))
     first = render_view(sphere_only, cam)
     both = render_view(RenderScene((box, sphere)), cam)
@@ -207,9 +166,9 @@ def test_two_bodies_labels_and_cache(meshes):
     assert np.all(both.mask[unoccluded] == 1) and np.array_equal(first.depth[unoccluded], both.depth[unoccluded])
 
 
-def test_view_record_noise_and_bad_input(meshes, tmp_path):
+def test_view_record_noise_and_bad_input(render_meshes, tmp_path):
     cam = _camera(width=80, height=60)
-    scene = RenderScene((SceneBody(meshes["folder"] / "box.obj", _pose(0.0, (0.0, 0.0, BOX[2] / 2))),))
+    scene = RenderScene((SceneBody(render_meshes["folder"] / "box.obj", body_pose(0.0, (0.0, 0.0, BOX[2] / 2))),))
     view = render_view(scene, cam)
     assert view.depth.dtype == np.float32 and view.rgb.dtype == np.uint8 and view.mask.dtype == np.int32
     assert view.rgb.shape == (60, 80, 3) and not view.depth.flags.writeable

@@ -48,17 +48,15 @@ def narrow_gripper(tmp_path_factory):
 @pytest.fixture(scope="module")
 def dataset(narrow_gripper, tmp_path_factory):
     """A one-object dataset made with the narrow gripper (sampling and seed-protocol trials)."""
-    from gpnet.data.config import GenerateConfig
+    from factory_configs import small_generate_config
     from gpnet.objects import ObjectConfig
     from gpnet.objects.normalise import NormalisationWarning
 
     root = tmp_path_factory.mktemp("second-gripper")
     mesh = trimesh.creation.box(extents=(0.05, WIDE_SIDE, WIDE_SIDE))
     mesh.export(root / "box.obj")
-    config = GenerateConfig(scenes_per_object=1, views_per_scene=1, seed=2, gripper=str(narrow_gripper),
-                            object=ObjectConfig(scale_policy="none", decomposition="none"))
-    config = config.replace(sampling=config.sampling.replace(n_pairs=12, pitches=2),
-                            views=config.views.replace(width=32, height=24))
+    config = small_generate_config(pairs=12, pitches=2, size=(32, 24), seed=2, gripper=str(narrow_gripper),
+                                   object=ObjectConfig(scale_policy="none", decomposition="none"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NormalisationWarning)
         gpnet.generate(root / "ds", [root / "box.obj"], config)

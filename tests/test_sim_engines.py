@@ -14,7 +14,7 @@ import trimesh  # noqa: E402  (core dependencies, pybullet too: a broken install
 
 from gpnet.cli.main import main  # noqa: E402
 from gpnet.errors import ConfigError, GpnetError, InputError  # noqa: E402
-from gpnet.grasp import CentreConvention, Grasps, write_gpnet_text, write_grasp_sets  # noqa: E402
+from gpnet.grasp import Grasps, write_gpnet_text, write_grasp_sets  # noqa: E402
 from gpnet.gripper import load_gripper  # noqa: E402
 from gpnet.sim import (  # noqa: E402
     ENGINES,
@@ -35,7 +35,7 @@ from gpnet.sim import (  # noqa: E402
     simulate_seed,
 )
 from gpnet.sim.runner import work_units  # noqa: E402
-from sim_objects import make_box_object, standing_pose  # noqa: E402
+from sim_objects import make_box_object, side_grasps, standing_pose  # noqa: E402
 
 
 # ----------------------------------------------------------------- helpers
@@ -45,23 +45,6 @@ def top_grasps(x_offsets, height=0.05, half_width=0.025) -> Grasps:
     c1 = np.stack([x - half_width, np.zeros_like(x), np.full_like(x, height)], axis=1)
     c2 = np.stack([x + half_width, np.zeros_like(x), np.full_like(x, height)], axis=1)
     return Grasps.from_contacts(c1, c2, np.full(len(x), np.pi / 2))
-
-
-def side_grasps(centres) -> Grasps:
-    """GPNet-protocol grasps closing along world X, palm up, SIMULATOR centres."""
-    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
-    return Grasps.from_centre_quaternion(centres, np.tile([1.0, 0, 0, 0], (len(centres), 1)),
-                                         convention=CentreConvention.SIMULATOR)
-
-
-@pytest.fixture(scope="module")
-def cube(tmp_path_factory):
-    """A 5 cm cube standing on z = 0 (a mesh used as it is)."""
-    mesh = trimesh.creation.box(extents=[0.05, 0.05, 0.05])
-    mesh.apply_translation([0.0, 0.0, 0.025])
-    path = tmp_path_factory.mktemp("cube") / "cube.obj"
-    path.write_text("o part_0\n" + trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +136,7 @@ def test_importing_gpnet_sim_does_not_import_mujoco():
 
 
 # ----------------------------------------------------------------- simulate()
-def test_simulate_is_the_protocol_functions_bit_for_bit(box, cube):
+def test_simulate_is_the_protocol_functions_bit_for_bit(box, cube_obj):
     pose = standing_pose(box)
     grasps = top_grasps([0.0, 0.004, 0.3])
     ours = simulate(SimTarget.scene(box, pose), grasps, "seed", seed=5, gripper="gpnet_box")
@@ -162,32 +145,32 @@ def test_simulate_is_the_protocol_functions_bit_for_bit(box, cube):
         np.testing.assert_array_equal(getattr(ours, name), getattr(direct, name))
     assert ours.protocol == "seed" and ours.labels[2] == "untouched"
     on_cube = side_grasps([[0, 0, 0.03], [0, 0, 0.0]])
-    ours = simulate(SimTarget.from_mesh(cube), on_cube, "gpnet")
-    direct = simulate_gpnet(cube, on_cube)
+    ours = simulate(SimTarget.from_mesh(cube_obj), on_cube, "gpnet")
+    direct = simulate_gpnet(cube_obj, on_cube)
     assert ours.protocol == "gpnet" and ours.labels == ["success", "collide_ground"]
     for name in ("outcome", "steps", "opening"):
         np.testing.assert_array_equal(getattr(ours, name), getattr(direct, name))
     assert np.isnan(ours.contacts).all() and np.isnan(ours.slip).all()
 
 
-def test_simulate_rejects_bad_input(box, cube):
+def test_simulate_rejects_bad_input(box, cube_obj):
     grasps = top_grasps([0.0])
     with pytest.raises(InputError, match="seed protocol needs a prepared object at a scene pose"):
-        simulate(SimTarget.from_mesh(cube), grasps, "seed")
+        simulate(SimTarget.from_mesh(cube_obj), grasps, "seed")
     with pytest.raises(ConfigError, match="the gpnet protocol takes a GpnetProtocolConfig, got SeedTrialConfig"):
-        simulate(SimTarget.from_mesh(cube), grasps, "gpnet", config=SeedTrialConfig())
+        simulate(SimTarget.from_mesh(cube_obj), grasps, "gpnet", config=SeedTrialConfig())
     with pytest.raises(InputError, match="target must be a SimTarget"):
-        simulate(cube, grasps, "gpnet")
+        simulate(cube_obj, grasps, "gpnet")
     with pytest.raises(InputError, match="grasps must be"):
-        simulate(SimTarget.from_mesh(cube), np.zeros((1, 7)), "gpnet")
+        simulate(SimTarget.from_mesh(cube_obj), np.zeros((1, 7)), "gpnet")
     with pytest.raises(ConfigError, match="does not run the gpnet protocol"):
-        simulate(SimTarget.from_mesh(cube), grasps, "gpnet", engine="mujoco")
+        simulate(SimTarget.from_mesh(cube_obj), grasps, "gpnet", engine="mujoco")
     with pytest.raises(InputError, match="not both or neither"):
         SimTarget()
     with pytest.raises(InputError, match="finite"):
         SimTarget.scene(box, np.eye(3))
     with pytest.raises(InputError, match="used as it is"):
-        SimTarget(mesh=cube, pose=np.eye(4))
+        SimTarget(mesh=cube_obj, pose=np.eye(4))
 
 
 def test_targets_reach_the_engines_as_their_signatures_say(box, monkeypatch, tmp_path):
@@ -229,21 +212,21 @@ def test_targets_reach_the_engines_as_their_signatures_say(box, monkeypatch, tmp
 
 
 # ----------------------------------------------------------------- the parallel runner
-def test_work_units_follow_each_protocols_replay_unit(cube):
-    batches = {"a": TrialBatch(SimTarget.from_mesh(cube), side_grasps(np.zeros((5, 3)))),
-               "b": TrialBatch(SimTarget.from_mesh(cube), side_grasps(np.zeros((0, 3))))}
+def test_work_units_follow_each_protocols_replay_unit(cube_obj):
+    batches = {"a": TrialBatch(SimTarget.from_mesh(cube_obj), side_grasps(np.zeros((5, 3)))),
+               "b": TrialBatch(SimTarget.from_mesh(cube_obj), side_grasps(np.zeros((0, 3))))}
     config = GpnetProtocolConfig(trials_per_world=2)
     assert work_units(batches, "gpnet", config) == [("a", 0, 2), ("a", 2, 4), ("a", 4, 5)]
     assert work_units(batches, "seed", SeedTrialConfig()) == [("a", 0, 5)]
 
 
-def test_runner_results_do_not_depend_on_the_worker_count(box, cube, tmp_path):
+def test_runner_results_do_not_depend_on_the_worker_count(box, cube_obj, tmp_path):
     other = make_box_object(tmp_path, extents=(0.04, 0.06, 0.07), name="other")
     seed_batches = {
         ("box", 0): TrialBatch(SimTarget.scene(box, standing_pose(box)), top_grasps([0.0, 0.004])),
         ("other", 0): TrialBatch(SimTarget.scene(other, standing_pose(other)), top_grasps([0.0, 0.3], 0.04, 0.02)),
     }
-    gpnet_batches = {"cube": TrialBatch(SimTarget.from_mesh(cube),
+    gpnet_batches = {"cube": TrialBatch(SimTarget.from_mesh(cube_obj),
                                         side_grasps([[0, 0, 0.03], [0, 0, 0.0], [0.004, 0, 0.04], [0.5, 0, 0.1],
                                                      [0, 0.003, 0.035]]))}
     config = GpnetProtocolConfig(trials_per_world=2)
@@ -264,10 +247,10 @@ def test_runner_results_do_not_depend_on_the_worker_count(box, cube, tmp_path):
 
 
 # ----------------------------------------------------------------- every caller goes through the interface
-def test_gpnet_simulate_goes_through_the_registry(tmp_path, cube, box, monkeypatch, capsys):
+def test_gpnet_simulate_goes_through_the_registry(tmp_path, cube_obj, box, monkeypatch, capsys):
     meshes = tmp_path / "meshes"
     meshes.mkdir()
-    (meshes / "cube.obj").write_bytes(cube.read_bytes())
+    (meshes / "cube.obj").write_bytes(cube_obj.read_bytes())
     # success only at rank 1 of 15: gpnet-sim top 1, 4, 8, 15 -> 0 / 25 / 12.5 / 6.7; ceil 2, 5, 8, 15 -> 50 / 20
     codes = np.ones(15, np.int8)
     codes[1] = 0
@@ -308,10 +291,10 @@ def test_gpnet_simulate_goes_through_the_registry(tmp_path, cube, box, monkeypat
     (["--protocol", "magic"], "unknown protocol 'magic' (use seed, gpnet)"),
     (["--top-k-rule", "floor"], "unknown top-k rule 'floor' (use ceil, gpnet-sim, gpnet-rule)"),
 ])
-def test_gpnet_simulate_bad_choices_are_one_line(tmp_path, cube, capsys, args, message):
+def test_gpnet_simulate_bad_choices_are_one_line(tmp_path, cube_obj, capsys, args, message):
     grasp_file = tmp_path / "poses.txt"
     write_gpnet_text(grasp_file, {"cube": side_grasps([[0, 0, 0.03]])})
-    assert main(["simulate", str(grasp_file), "--objects", str(cube.parent), *args]) == 1
+    assert main(["simulate", str(grasp_file), "--objects", str(cube_obj.parent), *args]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error:") and err.count("\n") == 1 and message in err, err
 
@@ -323,7 +306,7 @@ def test_gpnet_simulate_help_names_the_registered_choices(capsys):
 
 
 def test_the_dataset_factory_runs_its_engine_and_records_it(tmp_path, monkeypatch, capsys):
-    from gpnet.data.config import GenerateConfig
+    from factory_configs import small_generate_config
     from gpnet.data.factory import generate_dataset
     from gpnet.data.records import read_header, read_record
     from gpnet.objects.synth import write_synthesized
@@ -333,9 +316,7 @@ def test_the_dataset_factory_runs_its_engine_and_records_it(tmp_path, monkeypatc
     write_synthesized("cylinder", 1, 0, meshes)
     fake = Recorder("seed", code=int(Outcome.SUCCESS))
     monkeypatch.setitem(engines.ENGINE_FUNCTIONS, ("mujoco", "seed"), fake)
-    config = GenerateConfig(scenes_per_object=1, views_per_scene=1, seed=3, engine="mujoco")
-    config = config.replace(sampling=config.sampling.replace(n_pairs=6, pitches=1),
-                            views=config.views.replace(width=32, height=24))
+    config = small_generate_config(pairs=6, pitches=1, size=(32, 24), seed=3, engine="mujoco")
     manifest = generate_dataset([meshes], tmp_path / "ds", config)
     assert not manifest["failed"] and manifest["engine"] == "mujoco" and manifest["protocol"] == "seed"
     (prepared, pose, grasps, gripper, trial_config, seed), _ = fake.calls[0]

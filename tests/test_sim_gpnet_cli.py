@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import trimesh  # noqa: E402  (core dependencies, pybullet too: a broken install must fail, not skip)
-
 from gpnet.cli.main import main  # noqa: E402
 from gpnet.evaluate.topk import success_at_k  # noqa: E402
-from gpnet.grasp import CentreConvention, Grasps, write_gpnet_text, write_grasp_sets  # noqa: E402
+from gpnet.grasp import Grasps, write_gpnet_text, write_grasp_sets  # noqa: E402
+from sim_objects import make_box_object, side_grasps  # noqa: E402
 
 # SIMULATOR centres on the 5 cm cube: success, ground collision, untouched, success
 CENTRES = [[0.0, 0.0, 0.03], [0.0, 0.0, 0.0], [0.5, 0.0, 0.1], [0.003, 0.0, 0.035]]
@@ -20,18 +19,9 @@ EXPECTED = [0, 1, 3, 0]
 
 
 @pytest.fixture(scope="module")
-def objects(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("meshes")
-    mesh = trimesh.creation.box(extents=[0.05, 0.05, 0.05])
-    mesh.apply_translation([0.0, 0.0, 0.025])
-    text = trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False)
-    (folder / "cube.obj").write_text("o part_0\n" + text)
-    return folder
-
-
-def grasps() -> Grasps:
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(CENTRES), 1))
-    return Grasps.from_centre_quaternion(np.array(CENTRES), q, convention=CentreConvention.SIMULATOR)
+def objects(cube_obj) -> Path:
+    """A folder of meshes holding only ``cube.obj`` (object id ``cube``)."""
+    return cube_obj.parent
 
 
 def read_table(path: Path) -> list[dict]:
@@ -46,7 +36,7 @@ def test_success_at_k_uses_file_order():
 
 def test_simulate_text_file_writes_the_table(tmp_path, objects, capsys):
     grasp_file = tmp_path / "poses.txt"
-    write_gpnet_text(grasp_file, {"cube": grasps()})
+    write_gpnet_text(grasp_file, {"cube": side_grasps(CENTRES)})
     out = tmp_path / "outcomes.csv"
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--out", str(out)]) == 0
     rows = read_table(out)
@@ -61,7 +51,7 @@ def test_simulate_text_file_writes_the_table(tmp_path, objects, capsys):
 
 def test_jobs_and_h5_input_give_the_same_table(tmp_path, objects):
     grasp_file = tmp_path / "sets.h5"
-    write_grasp_sets(grasp_file, {"cube": grasps()})
+    write_grasp_sets(grasp_file, {"cube": side_grasps(CENTRES)})
     out = tmp_path / "jobs.csv"
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--jobs", "2", "--out", str(out)]) == 0
     assert [int(r["outcome"]) for r in read_table(out)] == EXPECTED
@@ -69,7 +59,7 @@ def test_jobs_and_h5_input_give_the_same_table(tmp_path, objects):
 
 def test_missing_object_is_a_clear_error(tmp_path, objects, capsys):
     grasp_file = tmp_path / "poses.txt"
-    write_gpnet_text(grasp_file, {"sphere": grasps()})
+    write_gpnet_text(grasp_file, {"sphere": side_grasps(CENTRES)})
     assert main(["simulate", str(grasp_file), "--objects", str(objects)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error:") and "sphere" in err and err.count("\n") == 1
@@ -85,7 +75,7 @@ def test_malformed_pose_file_names_the_line(tmp_path, objects, capsys):
 
 def test_bad_options(tmp_path, objects, capsys):
     grasp_file = tmp_path / "poses.txt"
-    write_gpnet_text(grasp_file, {"cube": grasps()})
+    write_gpnet_text(grasp_file, {"cube": side_grasps(CENTRES)})
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--out", str(tmp_path / "t.xlsx")]) == 1
     assert "extension" in capsys.readouterr().err
     assert main(["simulate", str(grasp_file), "--objects", str(objects), "--protocol", "magic"]) == 1
@@ -95,7 +85,7 @@ def test_bad_options(tmp_path, objects, capsys):
 
 def test_parquet_table(tmp_path, objects, capsys):
     grasp_file = tmp_path / "poses.txt"
-    write_gpnet_text(grasp_file, {"cube": grasps()[:2]})
+    write_gpnet_text(grasp_file, {"cube": side_grasps(CENTRES)[:2]})
     out = tmp_path / "outcomes.parquet"
     code = main(["simulate", str(grasp_file), "--objects", str(objects), "--out", str(out)])
     try:
@@ -109,11 +99,6 @@ def test_parquet_table(tmp_path, objects, capsys):
 
 
 def test_seed_protocol_on_prepared_objects(tmp_path, capsys):
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from sim_objects import make_box_object
-
     from gpnet.sim.outcomes import Outcome
 
     make_box_object(tmp_path / "prepared", extents=(0.05, 0.05, 0.05), name="cube")

@@ -14,38 +14,18 @@ from gpnet.errors import ConfigError, InputError, MeshError  # noqa: E402
 from gpnet.grasp import CentreConvention, Grasps  # noqa: E402
 from gpnet.sim import GpnetProtocolConfig, GpnetStatus, GpnetWorld, load_gpnet_object, simulate_gpnet  # noqa: E402
 from gpnet.sim.gpnet_object import gpnet_object_urdf  # noqa: E402
+from sim_objects import side_grasps, write_part_obj  # noqa: E402
 
 REFERENCE = "reference/gpnet-sim-outcomes.csv"
 
 
 # ----------------------------------------------------------------- helpers
-def write_obj(mesh, path: Path) -> Path:
-    text = trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False)
-    path.write_text("o part_0\n" + text)
-    return path
-
-
-@pytest.fixture(scope="module")
-def cube(tmp_path_factory) -> Path:
-    """A 5 cm cube standing on z = 0, centred on the z axis."""
-    mesh = trimesh.creation.box(extents=[0.05, 0.05, 0.05])
-    mesh.apply_translation([0.0, 0.0, 0.025])
-    return write_obj(mesh, tmp_path_factory.mktemp("cube") / "cube.obj")
-
-
 @pytest.fixture(scope="module")
 def big_box(tmp_path_factory) -> Path:
     """A 10 cm cube: wider than the gripper's 85 mm opening."""
     mesh = trimesh.creation.box(extents=[0.1, 0.1, 0.1])
     mesh.apply_translation([0.0, 0.0, 0.05])
-    return write_obj(mesh, tmp_path_factory.mktemp("big") / "big_box.obj")
-
-
-def side_grasps(centres) -> Grasps:
-    """Grasps closing along world X, palm up (approach from above), SIMULATOR centres."""
-    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
-    quaternions = np.tile([1.0, 0.0, 0.0, 0.0], (len(centres), 1))
-    return Grasps.from_centre_quaternion(centres, quaternions, convention=CentreConvention.SIMULATOR)
+    return write_part_obj(mesh, tmp_path_factory.mktemp("big") / "big_box.obj")
 
 
 def read_reference(shared: Path) -> list[dict]:
@@ -99,9 +79,9 @@ def test_config_round_trip():
     assert GpnetProtocolConfig.from_json(config.to_json()) == config
 
 
-def test_object_mass_and_centre_as_the_original(cube):
-    obj = load_gpnet_object(cube)
-    mesh = trimesh.load(cube, force="mesh")
+def test_object_mass_and_centre_as_the_original(cube_obj):
+    obj = load_gpnet_object(cube_obj)
+    mesh = trimesh.load(cube_obj, force="mesh")
     assert obj.mass == pytest.approx(2.0 * 0.05 ** 3, rel=1e-9)
     assert obj.mass == 2.0 * float(mesh.volume)
     # the area-weighted surface centroid, not the volume centre of mass
@@ -118,9 +98,9 @@ def test_object_urdf_matches_a_released_gpnet_urdf(shared_dir):
                                                       "0.06084997836368168"]
 
 
-def test_pybullet_ignores_the_urdf_inertia(cube):
+def test_pybullet_ignores_the_urdf_inertia(cube_obj):
     """The loaded object uses the solid-box inertia of its grown bounding box, not 0.001."""
-    with GpnetWorld(cube) as world:
+    with GpnetWorld(cube_obj) as world:
         info = world.client.getDynamicsInfo(world.body, -1)
         mass, inertia = info[0], np.array(info[2])
         assert mass == pytest.approx(2.0 * 0.05 ** 3)
@@ -141,14 +121,14 @@ def test_missing_or_broken_mesh(tmp_path):
 
 
 # ----------------------------------------------------------------- every status the test returns
-def test_every_status(cube, big_box):
+def test_every_status(cube_obj, big_box):
     cases = {
         GpnetStatus.SUCCESS: [0.0, 0.0, 0.03],          # centred side grasp on the cube
         GpnetStatus.COLLIDE_GROUND: [0.0, 0.0, 0.0],    # pads reach 24 mm below the table
         GpnetStatus.UNTOUCHED: [0.5, 0.0, 0.1],         # nothing between the fingers
         GpnetStatus.FALLEN: [0.0, 0.0, 0.072],          # pads overlap only the cube's top 2 mm: it slips
     }
-    result = simulate_gpnet(cube, side_grasps(list(cases.values())))
+    result = simulate_gpnet(cube_obj, side_grasps(list(cases.values())))
     assert [GpnetStatus(int(s)) for s in result.outcome] == list(cases)
     assert result.steps[1] == 1  # a collision ends after one step
     assert result.opening[0] == pytest.approx(0.045) and np.isnan(result.opening[2])
@@ -158,42 +138,42 @@ def test_every_status(cube, big_box):
     assert inside.outcome.tolist() == [GpnetStatus.COLLIDE_OBJECT]
 
     # a closing sub-phase that must settle within one step cannot: TIMEOUT
-    hurried = simulate_gpnet(cube, side_grasps([[0.0, 0.0, 0.03]]), GpnetProtocolConfig(max_phase_steps=1))
+    hurried = simulate_gpnet(cube_obj, side_grasps([[0.0, 0.0, 0.03]]), GpnetProtocolConfig(max_phase_steps=1))
     assert hurried.outcome.tolist() == [GpnetStatus.TIMEOUT]
 
 
-def test_world_reuse_and_fresh_worlds_agree_exactly(cube):
+def test_world_reuse_and_fresh_worlds_agree_exactly(cube_obj):
     """Deterministic pairs: a reused world reproduces a fresh world per grasp bit for bit."""
     grasps = side_grasps([[0, 0, 0.03], [0.004, -0.003, 0.035], [0, 0, 0.0], [0, 0, 0.072], [0.01, 0, 0.04]])
     config = GpnetProtocolConfig(deterministic_pairs=True)
-    reused = simulate_gpnet(cube, grasps, config)
-    fresh = simulate_gpnet(cube, grasps, config.replace(reuse_world=False))
+    reused = simulate_gpnet(cube_obj, grasps, config)
+    fresh = simulate_gpnet(cube_obj, grasps, config.replace(reuse_world=False))
     np.testing.assert_array_equal(reused.outcome, fresh.outcome)
     np.testing.assert_array_equal(reused.steps, fresh.steps)
     np.testing.assert_array_equal(reused.opening, fresh.opening)
     # order does not matter either: the world carries nothing from one trial to the next
-    backwards = simulate_gpnet(cube, grasps[::-1], config)
+    backwards = simulate_gpnet(cube_obj, grasps[::-1], config)
     np.testing.assert_array_equal(backwards.steps[::-1], reused.steps)
 
 
-def test_results_do_not_depend_on_how_grasps_are_split(cube):
+def test_results_do_not_depend_on_how_grasps_are_split(cube_obj):
     """Worlds serve fixed runs of ``trials_per_world`` grasps: splitting at run boundaries
     (as ``gpnet simulate --jobs`` does) reproduces one call over all grasps."""
     grasps = side_grasps([[0, 0, 0.03], [0.004, 0, 0.04], [0, 0, 0.0], [0, 0.003, 0.035], [0, 0, 0.072]])
     config = GpnetProtocolConfig(trials_per_world=2)
-    whole = simulate_gpnet(cube, grasps, config)
-    parts = [simulate_gpnet(cube, grasps[i:i + 2], config) for i in (0, 2, 4)]
+    whole = simulate_gpnet(cube_obj, grasps, config)
+    parts = [simulate_gpnet(cube_obj, grasps[i:i + 2], config) for i in (0, 2, 4)]
     for field in ("outcome", "steps", "opening"):
         np.testing.assert_array_equal(getattr(whole, field), np.concatenate([getattr(p, field) for p in parts]))
     done = []
-    simulate_gpnet(cube, grasps, config, progress=done.append)
+    simulate_gpnet(cube_obj, grasps, config, progress=done.append)
     assert done == [1, 2, 3, 4, 5]
 
 
-def test_replays_are_identical(cube):
+def test_replays_are_identical(cube_obj):
     grasps = side_grasps([[0, 0, 0.03], [0.003, 0.002, 0.05]])
-    a = simulate_gpnet(cube, grasps)
-    b = simulate_gpnet(cube, grasps)
+    a = simulate_gpnet(cube_obj, grasps)
+    b = simulate_gpnet(cube_obj, grasps)
     np.testing.assert_array_equal(a.outcome, b.outcome)
     np.testing.assert_array_equal(a.steps, b.steps)
     np.testing.assert_array_equal(a.opening, b.opening)

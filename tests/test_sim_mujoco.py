@@ -160,24 +160,16 @@ def test_bad_input(tmp_path):
 
 
 # ------------------------------------------------------------------ agreement with PyBullet
-def test_agrees_with_pybullet_on_a_fixed_set(tmp_path):
+def test_agrees_with_pybullet_on_a_fixed_set(bundled_sources, prepared_bundled):
     """The factory's own candidates on the bundled objects of seed 7 (those with candidates:
     bottle, bowl, glass, mug; the others are wider than the gripper): success/failure agree
     on at least 85 % (benchmarks/sim_engines.py measures the real figure on 20+ objects)."""
-    import warnings
-
-    from gpnet.objects import ObjectConfig, prepare_object
-    from gpnet.objects.bundled import bundled_objects
-    from gpnet.objects.normalise import NormalisationWarning
     from gpnet.sampling import SamplingConfig, sample_candidates
     from gpnet.sim import find_stable_poses
 
-    folder = bundled_objects(tmp_path / "src", count=7, seed=7)
     a, b = [], []
-    for mesh in sorted(folder.glob("*.obj")):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NormalisationWarning)
-            prepared = prepare_object(mesh, tmp_path / "prepared", ObjectConfig(), object_id=mesh.stem)
+    for mesh in sorted(bundled_sources(7).glob("*.obj")):  # the first of each category
+        prepared = prepared_bundled(mesh.stem)
         rng = np.random.default_rng(0)
         pose = find_stable_poses(prepared, 1, rng)[0]
         grasps = sample_candidates(prepared.mesh, SamplingConfig(n_pairs=12, pitches=3), rng, object_pose=pose,

@@ -4,28 +4,21 @@ from a dataset) to ``gpnet simulate --protocol seed``, which puts the object exa
 from __future__ import annotations
 
 import csv
-import warnings
 
 import numpy as np
 import pytest
 
 from gpnet.cli.main import main
 from gpnet.grasp import read_grasp_sets, read_scene_poses, write_grasp_sets
-from gpnet.objects import ObjectConfig, prepare_object
-from gpnet.objects.bundled import bundled_objects
-from gpnet.objects.normalise import NormalisationWarning
 from gpnet.render.run import table_scene_pose
 from gpnet.sim import Outcome, SimTarget, simulate
+from factory_configs import small_generate_config
 
 
 @pytest.fixture(scope="module")
-def bottle(tmp_path_factory):
+def bottle(prepared_bundled):
     """A prepared bundled bottle (seed 7: graspable by the box gripper)."""
-    root = tmp_path_factory.mktemp("bottle")
-    source = bundled_objects(root / "src", count=4, seed=7) / "bottle-s7-000.obj"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NormalisationWarning)
-        return prepare_object(source, root / "prepared", ObjectConfig(), object_id="bottle-s7-000")
+    return prepared_bundled("bottle-s7-000")
 
 
 def outcome_column(path) -> list[int]:
@@ -53,19 +46,16 @@ def test_sample_then_simulate_uses_the_sampled_scene(bottle, tmp_path):
     assert outcome_column(tmp_path / "stable.csv") != direct.outcome.tolist()
 
 
-def test_dataset_candidates_simulate_to_the_factorys_outcomes(bottle, tmp_path):
+def test_dataset_candidates_simulate_to_the_factorys_outcomes(bottle, bundled_sources, tmp_path):
     """The factory's own trials of a scene's candidates, replayed by ``gpnet simulate`` from a
     grasp file that carries the scene pose (and the factory's trial seed)."""
-    from gpnet.data.config import GenerateConfig
     from gpnet.data.factory import generate_dataset
     from gpnet.data.pipeline import STAGES, object_seed
     from gpnet.data.records import read_record
     from gpnet.grasp import Grasps
 
-    config = GenerateConfig(scenes_per_object=1, views_per_scene=1, seed=5)
-    config = config.replace(sampling=config.sampling.replace(n_pairs=10, pitches=2),
-                            views=config.views.replace(width=32, height=24))
-    source = bottle.root.parent.parent / "src" / "bottle-s7-000.obj"
+    config = small_generate_config(pairs=10, pitches=2, size=(32, 24), seed=5)
+    source = bundled_sources(7) / "bottle-s7-000.obj"
     generate_dataset([source], tmp_path / "ds", config)
     record = read_record(tmp_path / "ds" / "objects" / "bottle-s7-000.h5", with_images=False)
     c = record.candidates

@@ -117,7 +117,6 @@ def test_scene_file_round_trip_and_bad_files(tmp_path, box, poses):
         read_stable_poses(tmp_path / "missing.json")
 
 
-@pytest.mark.shared
 @pytest.mark.filterwarnings("ignore::gpnet.objects.normalise.NormalisationWarning")
 def test_gpnet_meshes_made_of_many_convex_parts_come_to_rest(shared_dir, tmp_path):
     from gpnet.objects import ObjectConfig, prepare_object
