@@ -255,12 +255,14 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     keep = torch.sigmoid(logits) > config.antipodal_threshold if config.antipodal_threshold > 0 else \
         torch.ones_like(logits, dtype=torch.bool)
     pi, centre, cos = pi[keep], model.decode_centres(anchors[ai[keep]], offsets[keep]), cos[keep]
+    timings["num_antipodal"] = int(pi.shape[0])
     p = x[pi]
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
         ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
+    timings["num_in_friction_cone"] = int(pi.shape[0])
     if config.pitch_samples:
         # bin centres of K equal bins in cos θ: never exactly ±1 (a horizontal approach,
         # where the canonical twin's pitch is at the ±π seam)
@@ -285,6 +287,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
         free = collision_free(grasps, gripper, cloud, approach=config.approach_distance,
                               table_clearance=config.table_clearance)
         grasps = grasps[np.nonzero(free)[0]]
+    timings["num_collision_free"] = len(grasps)
     t35 = time.perf_counter()
     if occlusion and len(grasps):
         from gpnet.grasp.occlusion import occluded_fraction
@@ -296,9 +299,11 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
             grasps = grasps[checkable]
         else:  # nothing the view could check: the best guesses, discounted by how hidden they are
             grasps = grasps.replace(scores=grasps.scores * (1.0 - hidden)).sorted_by_score()
+        timings["num_unoccluded"] = len(grasps)
     t36 = time.perf_counter()
     if config.nms and len(grasps):
         grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
+    timings["num_after_nms"] = len(grasps)
     if config.max_grasps:
         grasps = grasps[:config.max_grasps]
     t4 = time.perf_counter()
