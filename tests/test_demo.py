@@ -111,7 +111,7 @@ def test_demo_errors_are_one_line_and_write_nothing(tmp_path, tiny_checkpoint, m
     monkeypatch.setattr(checkpoint, "DEFAULT_CHECKPOINT", tmp_path / "none" / "gpnet_compact.pt")
     assert main(["demo", "--out", str(tmp_path / "a")]) == 1
     err = capsys.readouterr().err
-    assert "no shipped checkpoint" in err and len(err.strip().splitlines()) == 1
+    assert "no shipped checkpoint" in err and "pass --checkpoint FILE" in err and len(err.strip().splitlines()) == 1
     assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(tiny_checkpoint), "--object-id", "teapot"]) == 1
     assert "teapot" in capsys.readouterr().err
     assert main(["demo", "--out", str(tmp_path / "a"), "--checkpoint", str(tiny_checkpoint), "--view", "-2"]) == 1

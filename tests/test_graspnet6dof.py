@@ -230,7 +230,7 @@ def test_checkpoint_kinds_and_the_missing_checkpoint(tmp_path, monkeypatch, tiny
     with pytest.raises(FileFormatError, match="a GPNet checkpoint, not a 6-DOF-GraspNet-style"):
         make_planner("graspnet6dof", 10, checkpoint=tiny_checkpoint)
     monkeypatch.setattr(planner_module, "DEFAULT_CHECKPOINT", tmp_path / "none" / "graspnet6dof.pt")
-    with pytest.raises(GpnetError, match=r"none[/\\]graspnet6dof.pt is not shipped yet") as err:
+    with pytest.raises(GpnetError, match=r"no shipped checkpoint at .*none[/\\]graspnet6dof.pt; pass graspnet6dof_checkpoint=FILE") as err:
         make_planner("graspnet6dof", 10)
     assert "\n" not in str(err.value)
     assert isinstance(make_planner("graspnet6dof", 10, checkpoint=path), planner_module.GraspNet6DofPlanner)
@@ -377,4 +377,4 @@ def test_benchmark_planners_table1_on_one_small_object(tmp_path, capsys, tiny_ch
     finally:
         planner_module.DEFAULT_CHECKPOINT = old
     err = capsys.readouterr().err
-    assert code == 1 and err.count("\n") == 1 and "graspnet6dof.pt is not shipped yet" in err
+    assert code == 1 and err.count("\n") == 1 and "graspnet6dof.pt; pass --graspnet6dof-checkpoint FILE" in err

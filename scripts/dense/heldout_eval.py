@@ -50,7 +50,8 @@ def main():
     ids = []
     if args.bundled:
         bundled_objects(sources, count=args.bundled, seed=0)
-        ids += sorted(p.stem for p in sources.glob("*.obj"))
+        # the bundled ones only: a rerun in the same OUT also finds the random_urdfs copied before
+        ids += sorted(p.stem for p in sources.glob("*.obj") if not p.stem.startswith("random_urdfs"))
     urdfs = list(pybullet_meshes("random_urdfs", args.urdf_start + args.urdfs))[args.urdf_start:]
     for object_id, path in urdfs:
         shutil.copyfile(path, sources / f"{object_id}.obj")

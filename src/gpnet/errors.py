@@ -7,6 +7,8 @@ input: missing files, corrupt meshes, NaN points, wrong shapes, bad configs.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 class GpnetError(Exception):
     """Base class: a problem the user can fix, described in one line."""
@@ -50,3 +52,26 @@ class BatchError(GpnetError):
 class SetupError(GpnetError):
     """An optional component that was asked for is not installed or set up (e.g. the
     Blender renderer's Python); the message says how to set it up."""
+
+
+class NoCheckpointError(GpnetError):
+    """No checkpoint was named and the default one, ``path``, is not there.  ``argument`` is
+    the library argument that names one and ``hint`` how to make one; a front end that spells
+    the argument otherwise (the CLI's ``--checkpoint FILE``) words it with :meth:`worded`."""
+
+    def __init__(self, path, argument: str = "checkpoint", hint: str = "train one with `gpnet train`"):
+        self.path, self.argument, self.hint = Path(path), argument, hint
+        super().__init__(self.worded(f"{argument}=FILE"))
+
+    def worded(self, how: str) -> str:
+        """The message with ``how`` (e.g. ``"--checkpoint FILE"``) as the way to name a file."""
+        return f"no shipped checkpoint at {self.path}; pass {how} ({self.hint})"
+
+
+class RunExistsError(GpnetError):
+    """The run folder ``out`` already holds a run and ``resume`` was not asked for; a front
+    end that spells its arguments otherwise (the CLI's ``--resume``) re-words it from ``out``."""
+
+    def __init__(self, out):
+        self.out = Path(out)
+        super().__init__(f"{out} already holds a run; pass resume=True to continue it or choose a new out")

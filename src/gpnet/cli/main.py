@@ -26,7 +26,7 @@ except ImportError:  # pragma: no cover
     from click import exceptions as _click_errors
 
 from gpnet import __version__
-from gpnet.errors import GpnetError
+from gpnet.errors import GpnetError, NoCheckpointError, RunExistsError
 
 app = typer.Typer(
     name="gpnet",
@@ -92,6 +92,16 @@ def _interrupted() -> int:
     return 130
 
 
+def _in_flag_words(exc: GpnetError) -> str:
+    """The message of a library error that names a call's argument (``checkpoint=FILE``,
+    ``resume=True``), re-worded with the flag a ``gpnet`` user types instead."""
+    if isinstance(exc, NoCheckpointError):
+        return exc.worded(f"--{exc.argument.replace('_', '-')} FILE")
+    if isinstance(exc, RunExistsError):
+        return f"{exc.out} already holds a run; pass --resume to continue it or choose a new --out"
+    return str(exc)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI and return its exit code; no exception escapes (module docstring)."""
     _STATE["debug"] = os.environ.get("GPNET_DEBUG", "") not in ("", "0")
@@ -108,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     except _click_errors.ClickException as exc:
         return _error(exc.format_message())
     except GpnetError as exc:
-        return _error(str(exc))
+        return _error(_in_flag_words(exc))
     except KeyboardInterrupt:
         return _interrupted()
     except SystemExit as exc:

@@ -9,7 +9,6 @@ for ``--split``); the defaults below are theirs and their configs' (``TrainConfi
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 from typing import Optional
 
@@ -25,23 +24,6 @@ GRASPNET6DOF = "graspnet6dof"
 GRASPNET6DOF_FLAGS = ("--data", "--out", "--epochs", "--device", "--seed", "--resume", "--model", "--lr",
                       "--weight-decay", "--val-fraction", "--checkpoint-every", "--threads", "--init", "--overwrite",
                       "--yaw-augmentation", "--lr-schedule", "--lr-min-fraction")
-
-
-@contextlib.contextmanager
-def _in_flag_words():
-    """Re-word the library errors that name a call's arguments (``resume=True``,
-    ``checkpoint=``) with the flags a ``gpnet`` user types instead."""
-    from gpnet.errors import GpnetError
-    from gpnet.model.checkpoint import NoCheckpointError
-    from gpnet.model.loop import RunExistsError
-
-    try:
-        yield
-    except RunExistsError as exc:
-        raise GpnetError(f"{exc.out} already holds a run; pass --resume to continue it or choose a new --out") from None
-    except NoCheckpointError as exc:
-        raise GpnetError(f"no shipped checkpoint at {exc.path}; pass --checkpoint FILE "
-                         "(train one with `gpnet train`)") from None
 
 
 def _parse_floats(text: str, n: int, name: str) -> list[float]:
@@ -134,17 +116,15 @@ def register(app: typer.Typer) -> None:
                                              yaw_augmentation=yaw_augmentation, lr_schedule=lr_schedule,
                                              lr_min_fraction=lr_min_fraction)
             check_run_output(out, overwrite, hint=OVERWRITE_HINT)
-            with _in_flag_words():
-                row = train(data, out, config, GRASPNET6DOF, resume=resume, overwrite=overwrite, init=init,
-                            device=device, threads=threads, progress=True)
+            row = train(data, out, config, GRASPNET6DOF, resume=resume, overwrite=overwrite, init=init,
+                        device=device, threads=threads, progress=True)
             keys = ("epoch", "train_total", "val_total", "val_evaluator_accuracy", "val_sample_success")
             typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
                                  for k in keys if k in row) + f"  -> {out}")
             return
         check_run_output(out, overwrite, hint=OVERWRITE_HINT)
-        with _in_flag_words():
-            row = train(data, out, config, None if model == "default" else model, resume=resume, overwrite=overwrite,
-                        init=init, device=device, threads=threads, progress=True)
+        row = train(data, out, config, None if model == "default" else model, resume=resume, overwrite=overwrite,
+                    init=init, device=device, threads=threads, progress=True)
         keys = ("epoch", "train_total", "val_total", "val_antipodal_accuracy", "val_grasp_accuracy")
         typer.echo("  ".join(f"{k}={row[k]:.4g}" if isinstance(row.get(k), float) else f"{k}={row.get(k)}"
                              for k in keys if k in row) + f"  -> {out}")
@@ -229,21 +209,20 @@ def register(app: typer.Typer) -> None:
                                pitch_samples=pitch_samples, max_occluded=max_occluded)
         check_prediction_output(out)
         common = dict(checkpoint=checkpoint, config=config, device=device, out=out)
-        with _in_flag_words():
-            if data is not None and split is not None:
-                sets = predict_split(data, split, view, **common)
-                typer.echo(f"{len(sets)} objects, {sum(len(g) for g in sets.values())} grasps -> {out}")
-                return
-            if cloud is not None:
-                camera = _parse_floats(camera_position, 3, "--camera-position") if camera_position else None
-                grasps = predict(cloud=cloud, camera_position=camera, object_id=object_id, **common)
-            elif depth is not None:
-                grasps = predict(depth=depth, intrinsics=_parse_floats(intrinsics, 4, "--intrinsics"),
-                                 camera_pose=camera_pose, object_id=object_id, **common)
-            elif data is not None:
-                grasps = predict(data=data, object_id=object_id, view=view, **common)
-            else:
-                grasps = predict(object_dir=object_dir, view=view, seed=seed,
-                                 view_config=ViewConfig(width=width, height=height), object_id=object_id, **common)
+        if data is not None and split is not None:
+            sets = predict_split(data, split, view, **common)
+            typer.echo(f"{len(sets)} objects, {sum(len(g) for g in sets.values())} grasps -> {out}")
+            return
+        if cloud is not None:
+            camera = _parse_floats(camera_position, 3, "--camera-position") if camera_position else None
+            grasps = predict(cloud=cloud, camera_position=camera, object_id=object_id, **common)
+        elif depth is not None:
+            grasps = predict(depth=depth, intrinsics=_parse_floats(intrinsics, 4, "--intrinsics"),
+                             camera_pose=camera_pose, object_id=object_id, **common)
+        elif data is not None:
+            grasps = predict(data=data, object_id=object_id, view=view, **common)
+        else:
+            grasps = predict(object_dir=object_dir, view=view, seed=seed,
+                             view_config=ViewConfig(width=width, height=height), object_id=object_id, **common)
         best = f", best score {grasps.scores[0]:.3f}" if len(grasps) else ""
         typer.echo(f"{len(grasps)} grasps{best} -> {out}")

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from gpnet import __version__
-from gpnet.errors import FileFormatError, GpnetError, InputError
+from gpnet.errors import FileFormatError, GpnetError, InputError, NoCheckpointError  # noqa: F401 (re-exported)
 from gpnet.io.atomic import atomic_path
 
 FORMAT = "gpnet-checkpoint"
@@ -40,20 +40,10 @@ MODEL_KINDS = ("gpnet", "graspnet6dof")
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "gpnet_compact.pt"
 
 
-class NoCheckpointError(GpnetError):
-    """No checkpoint was named and the default one, ``path``, is not there; a front end that
-    spells the argument otherwise (the CLI's ``--checkpoint``) re-words it from ``path``."""
-
-    def __init__(self, path: Path, message: str | None = None):
-        self.path = path
-        super().__init__(message or f"no shipped checkpoint at {path}; pass checkpoint=FILE "
-                         "(train one with `gpnet train`)")
-
-
 def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Path | None = None,
-                       missing: str | None = None) -> Path:
+                       argument: str = "checkpoint", hint: str = "train one with `gpnet train`") -> Path:
     """The checkpoint file to load: ``checkpoint``, or ``default`` (:data:`DEFAULT_CHECKPOINT`)
-    when None; ``missing`` is the message when that default is not shipped.
+    when None; ``argument`` and ``hint`` word the error when that default is not shipped.
 
     Raises:
         FileFormatError: the named file does not exist.
@@ -66,7 +56,7 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None, default: Pat
         return path
     default = DEFAULT_CHECKPOINT if default is None else default
     if not default.is_file():
-        raise NoCheckpointError(default, missing)
+        raise NoCheckpointError(default, argument, hint)
     return default
 
 

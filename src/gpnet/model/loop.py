@@ -45,7 +45,7 @@ import numpy as np
 import torch
 
 from gpnet import __version__
-from gpnet.errors import ConfigError, GpnetError, InputError
+from gpnet.errors import ConfigError, GpnetError, InputError, RunExistsError  # noqa: F401 (re-exported)
 from gpnet.io import atomic_write_text, file_sha256, write_json
 from gpnet.model.batch import object_ids_of, open_source
 from gpnet.model.checkpoint import load_checkpoint, save_checkpoint
@@ -206,15 +206,6 @@ def validation_inputs(indices: Sequence[int], seed: int, inputs: Callable[[int, 
 
 
 # ---------------------------------------------------------------------------- run folder
-class RunExistsError(GpnetError):
-    """The run folder ``out`` already holds a run and ``resume`` was not asked for; a front
-    end that spells its arguments otherwise (the CLI's ``--resume``) re-words it from ``out``."""
-
-    def __init__(self, out: str | os.PathLike):
-        self.out = Path(out)
-        super().__init__(f"{out} already holds a run; pass resume=True to continue it or choose a new out")
-
-
 def data_description(data) -> str:
     """How a run's config and checkpoints name its data: the spec itself, or the kind and
     length of a sequence of views."""

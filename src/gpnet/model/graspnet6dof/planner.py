@@ -97,9 +97,8 @@ def resolve_checkpoint(checkpoint: str | os.PathLike | None = None) -> Path:
     """
     from gpnet.model.checkpoint import resolve_checkpoint as resolve
 
-    return resolve(checkpoint, DEFAULT_CHECKPOINT,
-                   f"no graspnet6dof checkpoint: {DEFAULT_CHECKPOINT} is not shipped yet; pass "
-                   "--graspnet6dof-checkpoint FILE (train one with `gpnet train --model graspnet6dof`)")
+    return resolve(checkpoint, DEFAULT_CHECKPOINT, "graspnet6dof_checkpoint",
+                   "train one with `gpnet train --model graspnet6dof`")
 
 
 def model_from_checkpoint(payload_or_path, device: str | torch.device = "cpu") -> GraspNet6Dof:
