@@ -15,6 +15,12 @@ contacts and the share that passes with normals oriented towards the view's came
 inference does when the camera is known) and away from the cloud's centroid (the fallback
 for a bare cloud); and the grasps with a visible contact and the share with at least one
 passing contact (the network may decode a grasp from either of its contacts).
+
+The last column checks the *annotated* closing axis (contact → centre of the annotation)
+at the observed point with the camera-oriented normal: it separates the normal's error
+from the observed point's offset from the contact (up to the label radius), which tilts the
+axis from that point to the centre a lot on narrow grasps (a bowl's or a glass's wall pinched
+between the fingers) but not the axis the network would decode there.
 """
 
 from __future__ import annotations
@@ -44,8 +50,9 @@ def main() -> None:
 
     dataset = GraspViewDataset(args.dataset, split="all")
     # per category: checked contacts, passing (camera), passing (centroid); grasps with a
-    # visible contact, grasps with a passing one (camera), (centroid)
-    totals = collections.defaultdict(lambda: np.zeros(6, np.int64))
+    # visible contact, grasps with a passing one (camera), (centroid); contacts whose
+    # annotated axis passes (camera)
+    totals = collections.defaultdict(lambda: np.zeros(7, np.int64))
     seen_views = collections.Counter()
     for item, (object_id, view) in enumerate(dataset.index):
         if args.max_views and seen_views[object_id] >= args.max_views:
@@ -67,18 +74,25 @@ def main() -> None:
         with_camera = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours,
                                            camera_position=np.asarray(camera.position))
         without = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours)
+        # the annotation's own axis, moved to the observed point: centre target p + (c − contact)
+        own_axis = torch.as_tensor(points[nearest[visible]] + np.repeat(centres, 2, axis=0)[visible]
+                                   - contacts.reshape(-1, 3)[visible])
+        annotated = inside_friction_cone(cloud, index, own_axis, args.half_angle, args.neighbours,
+                                         camera_position=np.asarray(camera.position))
         grasp_of = np.repeat(np.arange(len(centres)), 2)[visible]
         per_grasp = [np.bincount(grasp_of, weights=ok.numpy().astype(float), minlength=len(centres)) > 0
                      for ok in (with_camera, without)]
         category = object_id.split("-")[0]
         totals[category] += [int(visible.sum()), int(with_camera.sum()), int(without.sum()),
-                             len(np.unique(grasp_of)), int(per_grasp[0].sum()), int(per_grasp[1].sum())]
-    print(f"{'':12s}{'contacts':>10s}{'camera':>9s}{'centroid':>10s}   {'grasps':>8s}{'camera':>9s}{'centroid':>10s}")
+                             len(np.unique(grasp_of)), int(per_grasp[0].sum()), int(per_grasp[1].sum()),
+                             int(annotated.sum())]
+    print(f"{'':12s}{'contacts':>10s}{'camera':>9s}{'centroid':>10s}   {'grasps':>8s}{'camera':>9s}{'centroid':>10s}"
+          f"   {'annotated axis':>15s}")
     for category in sorted(totals) + ["all"]:
         row = sum(totals.values()) if category == "all" else totals[category]
         n, nc = max(row[0], 1), max(row[3], 1)
         print(f"{category:12s}{row[0]:10d}{100 * row[1] / n:8.1f}%{100 * row[2] / n:9.1f}%   "
-              f"{row[3]:8d}{100 * row[4] / nc:8.1f}%{100 * row[5] / nc:9.1f}%")
+              f"{row[3]:8d}{100 * row[4] / nc:8.1f}%{100 * row[5] / nc:9.1f}%   {100 * row[6] / n:14.1f}%")
 
 
 if __name__ == "__main__":
