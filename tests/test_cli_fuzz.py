@@ -509,7 +509,7 @@ POISONS = {
         p("--views", "1000000", match="1,000,000 views of 640 x 480 would need"), p("--planner", "bogus"),
         p("--n-grasps", "0"), p("--n-grasps", "1000000000", match=r"n_grasps must be an integer in 1..200,000"),
         p("--planner", "gpnet", "--checkpoint", "{bad}/garbage.pt"), p("--seed", "-1"), p("--engine", "bogus"),
-        p("--max-sim-grasps", "-1"), p("--planner", "graspnet6dof", match="graspnet6dof.pt; pass --graspnet6dof-checkpoint FILE"),
+        p("--max-sim-grasps", "-1"), p("--planner", "graspnet6dof", "--graspnet6dof-checkpoint", "{missing}.pt", match="no such checkpoint file"),
         p("--planner", "graspnet6dof", "--graspnet6dof-checkpoint", "{bad}/garbage.pt"),
         p("--table1", "--graspnet6dof-checkpoint", "{ckpt}", match="a GPNet checkpoint, not a 6-DOF-GraspNet-style")],
     "view": [

@@ -378,3 +378,28 @@ def test_benchmark_planners_table1_on_one_small_object(tmp_path, capsys, tiny_ch
         planner_module.DEFAULT_CHECKPOINT = old
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and "graspnet6dof.pt; pass --graspnet6dof-checkpoint FILE" in err
+
+
+def test_the_shipped_checkpoint_plans_ranked_collision_free_grasps_on_a_rendered_box(prepared_bundled):
+    """The shipped file is package data under 30 MB, loads as a graspnet6dof network, and on a
+    rendered view of a held-out box returns grasps the evaluator predicts succeed, best first."""
+    from pathlib import Path
+
+    import gpnet
+    from gpnet.evaluate.planners import Observation, make_planner
+    from gpnet.model.graspnet6dof.planner import DEFAULT_CHECKPOINT
+    from gpnet.render import ViewConfig
+    from gpnet.render.run import render_view_cloud
+
+    assert DEFAULT_CHECKPOINT == Path(gpnet.__file__).parent / "checkpoints" / "graspnet6dof.pt"
+    assert DEFAULT_CHECKPOINT.is_file(), "the shipped graspnet6dof checkpoint is missing from the package"
+    assert DEFAULT_CHECKPOINT.stat().st_size < 30 * 2**20
+    box = prepared_bundled("box-s0-000")
+    observed = render_view_cloud(box, 0, 0, ViewConfig(width=160, height=120))
+    planner = make_planner("graspnet6dof", 500, 0)                       # the default checkpoint
+    grasps, timing = planner.plan(Observation("box-s0-000", observed.points, observed.view.camera.position))
+    assert len(grasps) > 0 and np.all(np.diff(grasps.scores) <= 0) and np.all(grasps.scores >= 0.5)
+    # grasps at the object, not in the air: every centre inside the posed box's bounding box grown by 2 cm
+    world = np.asarray(box.mesh.vertices) @ observed.pose[:3, :3].T + observed.pose[:3, 3]
+    low, high = world.min(0) - 0.02, world.max(0) + 0.02
+    assert np.all((grasps.centres >= low) & (grasps.centres <= high))

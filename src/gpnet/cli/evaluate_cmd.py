@@ -158,8 +158,8 @@ def benchmark_planners(
     n_grasps: int = typer.Option(default(BenchmarkConfig, "n_grasps"), help="Grasps asked of each planner per observation."),
     checkpoint: Optional[Path] = typer.Option(None, help="GPNet checkpoint (default: the shipped one)."),
     graspnet6dof_checkpoint: Optional[Path] = typer.Option(None, "--graspnet6dof-checkpoint",
-                                                           help="Checkpoint of the graspnet6dof planner (`gpnet train "
-                                                           "--model graspnet6dof`; none is shipped yet)."),
+                                                           help="Checkpoint of the graspnet6dof planner (default: the "
+                                                           "shipped one; `gpnet train --model graspnet6dof` makes one)."),
     table1: bool = typer.Option(False, "--table1", help="The seed's table 1 in one run: antipodal (GPD-like), "
                                 "graspnet6dof and gpnet (--planner is ignored) timed producing and scoring --n-grasps "
                                 "grasps per observation on one CPU thread after a warm-up call (and on the GPU when "

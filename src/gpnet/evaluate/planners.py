@@ -324,7 +324,7 @@ def make_planner(name: str, n_grasps: int, seed: int = 0, checkpoint: Any = None
 
     ``checkpoint``: the named network planner's checkpoint (``gpnet``: default the shipped
     one; ``graspnet6dof``: default :data:`gpnet.model.graspnet6dof.planner.DEFAULT_CHECKPOINT`,
-    not shipped yet, so without one this fails in one line naming it); ``device``: where a
+    its shipped one; where an install lacks it, this fails in one line naming it); ``device``: where a
     network planner runs.
     """
     if name == "gpnet":

@@ -236,8 +236,8 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
             ``config.seed``).
         checkpoint: the GPNet planner's checkpoint (default: the shipped one).
         graspnet6dof_checkpoint: the ``graspnet6dof`` planner's checkpoint (default:
-            :data:`gpnet.model.graspnet6dof.planner.DEFAULT_CHECKPOINT`; none is shipped yet,
-            so without one that planner fails up front in one line).
+            :data:`gpnet.model.graspnet6dof.planner.DEFAULT_CHECKPOINT`, the shipped one;
+            where it is missing, that planner fails up front in one line).
         sim: also simulate (GPNet protocol): True (the best :data:`BENCHMARK_SIM_GRASPS` per
             observation) or a :class:`gpnet.evaluate.config.SimEvalConfig`.
         out: a report folder to write; overwrite: replace a non-empty folder that is not one.
@@ -296,7 +296,7 @@ def benchmark_planners(objects: str | os.PathLike, config: BenchmarkConfig | Non
     if "graspnet6dof" in config.planners:
         from gpnet.model.graspnet6dof.planner import load_model as load_graspnet6dof
 
-        load_graspnet6dof(graspnet6dof_checkpoint)  # likewise (none is shipped yet: one line naming it)
+        load_graspnet6dof(graspnet6dof_checkpoint)  # likewise: a missing or wrong file fails before any work
     if observations is None:
         if progress is not None:
             progress("rendering", 0, len(ids) * views)

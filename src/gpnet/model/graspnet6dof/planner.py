@@ -52,8 +52,8 @@ from gpnet.model.graspnet6dof.network import (
     prepare_cloud,
 )
 
-#: Where a shipped graspnet6dof checkpoint would be (package data ``gpnet/checkpoints/``);
-#: none is shipped yet.
+#: The shipped graspnet6dof checkpoint (package data ``gpnet/checkpoints/``; trained on free
+#: objects only, ``scripts/graspnet6dof/reproduce.sh``).
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "graspnet6dof.pt"
 
 
