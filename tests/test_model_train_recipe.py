@@ -195,3 +195,53 @@ def test_inference_validation_on_views_with_a_known_answer(model, views, monkeyp
     monkeypatch.setattr(inference, "predict_cloud", lambda *a, **k: shifted)
     assert inference_metrics(evaluate_inference(model, [view], [0], "cpu", seed=0))["val_rule_success10"] == 0.0
     assert math.isfinite(m["val_pairs_precision"]) or tp + fp == 0
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory, bundled_sources):
+    """A two-object gpnet dataset (one scene, two 160x120 views each): depth images to add noise to."""
+    import shutil
+
+    from factory_configs import small_generate_config
+    from gpnet.data.generate import generate
+
+    sources = tmp_path_factory.mktemp("noise-sources")
+    for name in ("box-s0-000", "can-s0-000"):
+        shutil.copyfile(bundled_sources(0) / f"{name}.obj", sources / f"{name}.obj")
+    out = tmp_path_factory.mktemp("noise-ds") / "ds"
+    generate(out, sources, small_generate_config(views=2, pairs=40, pitches=2, size=(160, 120), seed=4,
+                                                 engine="mujoco"))
+    return out
+
+
+def test_depth_noise_reads_every_view_through_the_noise_model(small_dataset, tmp_path):
+    """``depth_noise``: the same annotations on noisy clouds, seeded per view (the same noise
+    every epoch), refused where there is no depth image; a run records it."""
+    import json
+
+    from gpnet.data import GraspViewDataset
+    from gpnet.errors import ConfigError
+    from gpnet.model.batch import open_source
+    from gpnet.model.train import train
+    from gpnet.render import DepthNoise
+
+    noise = DepthNoise(enabled=True)
+    plain = open_source(str(small_dataset))
+    noisy, again = (open_source(str(small_dataset), noise=noise, noise_seed=3) for _ in range(2))
+    other = open_source(GraspViewDataset(small_dataset, split="train"), noise=noise, noise_seed=4)
+    assert plain.noise is None and len(noisy) == len(plain) > 0
+    for i in range(len(plain)):
+        a, b = plain[i], noisy[i]
+        np.testing.assert_array_equal(a["gt_contacts"], b["gt_contacts"])            # the labels are the view's
+        assert len(b["points"]) > 50
+        np.testing.assert_array_equal(b["points"], again[i]["points"])                # seeded per view
+        moved = len(a["points"]) != len(b["points"]) or not np.array_equal(a["points"], b["points"])
+        assert moved                                                                  # the noise acted
+    assert other.noise is noise and not np.array_equal(other[0]["points"], noisy[0]["points"])   # another seed
+    with pytest.raises(ConfigError, match="depth noise needs depth images"):
+        open_source("synthetic:2", noise=noise)
+    run = tmp_path / "run"
+    row = train(str(small_dataset), run, TrainConfig(epochs=1, depth_noise=True, val_fraction=0.5, proposals_per_view=64,
+                                                     grasps_per_view=32, inference_val_views=0), TINY)
+    assert row["epoch"] == 1
+    assert json.loads((run / "config.json").read_text())["train"]["depth_noise"] is True

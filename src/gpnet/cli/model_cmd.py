@@ -74,6 +74,8 @@ def register(app: typer.Typer) -> None:
                                               "world Z axis by a random angle (labels stay valid)."),
         fresh_subsample: bool = typer.Option(False, "--fresh-subsample", help="Subsample clouds larger than the "
                                              "network's max_points afresh each epoch (default: one fixed subsample)."),
+        depth_noise: bool = typer.Option(False, "--depth-noise", help="Put the reader's depth-sensor noise model "
+                                         "on every view (a gpnet dataset; the same noise each epoch)."),
         weight_repeats: bool = typer.Option(False, "--weight-repeats", help="Weight scarce examples instead of "
                                             "repeating them to fill a step."),
         offset_loss: str = typer.Option("mean", "--offset-loss", help="mean (over components and all positives) or "
@@ -101,7 +103,8 @@ def register(app: typer.Typer) -> None:
                              grasps_per_view=grasps, val_fraction=val_fraction, checkpoint_every=checkpoint_every,
                              offset_weight=offset_weight, angle_weight=angle_weight,
                              decoded_grasps_per_view=decoded_grasps, yaw_augmentation=yaw_augmentation,
-                             fresh_subsample=fresh_subsample, weight_repeats=weight_repeats, offset_loss=offset_loss,
+                             fresh_subsample=fresh_subsample, depth_noise=depth_noise, weight_repeats=weight_repeats,
+                             offset_loss=offset_loss,
                              lr_schedule=lr_schedule, lr_min_fraction=lr_min_fraction, cache_geometry=not no_cache,
                              inference_val_views=inference_val_views)
         if model not in MODEL_PRESETS + (GRASPNET6DOF,):

@@ -206,6 +206,16 @@ def validation_inputs(indices: Sequence[int], seed: int, inputs: Callable[[int, 
 
 
 # ---------------------------------------------------------------------------- run folder
+def depth_noise_of(config):
+    """The :class:`gpnet.render.DepthNoise` a trainer's config asks for (``depth_noise``:
+    the reader's default sensor model, seeded by ``config.seed``), or None."""
+    if not getattr(config, "depth_noise", False):
+        return None
+    from gpnet.render import DepthNoise
+
+    return DepthNoise(enabled=True)
+
+
 def data_description(data) -> str:
     """How a run's config and checkpoints name its data: the spec itself, or the kind and
     length of a sequence of views."""
@@ -352,7 +362,7 @@ def set_up_run(data, out: Path, config, *, model_cls, make_model: Callable[[Any]
         init_record = saved.get("init")
     model_config = model_config or model_cls()
 
-    source = open_source(data)
+    source = open_source(data, noise=depth_noise_of(config), noise_seed=config.seed)
     split = split_views(source, config)
     with torch.random.fork_rng(devices=[]):  # seeded initialisation without touching the caller's generator
         torch.manual_seed(config.seed)

@@ -28,6 +28,9 @@ Speed: what depends only on a view's points (the backbone's FPS / ball-query /
 interpolation indices) is computed once per view and cached (``cache_geometry``); the
 cached and uncached steps give the same loss.  ``yaw_augmentation`` rotates each step's
 view about the world Z axis (:mod:`gpnet.model.augment`; the cache stays valid);
+``depth_noise`` reads every view of a gpnet dataset through the depth-sensor noise model
+(:mod:`gpnet.render.noise`, view ``i`` seeded ``(seed, i)``: the same noise each epoch, so
+the annotations are mapped to the noisy points and the cache stays valid);
 ``weight_repeats`` weights instead of repeating scarce examples
 (:mod:`gpnet.model.losses`); ``lr_schedule="cosine"`` decays the learning rate to
 ``lr_min_fraction`` of ``lr`` over the run's steps.
@@ -110,6 +113,7 @@ class TrainConfig(StageConfig):
     cache_geometry: bool = True
     fresh_subsample: bool = False
     yaw_augmentation: bool = False
+    depth_noise: bool = False              # the reader's sensor-noise model on every view's depth (a gpnet dataset)
     weight_repeats: bool = False
     offset_loss: str = "mean"
     lr_schedule: str = "constant"
@@ -130,7 +134,7 @@ class TrainConfig(StageConfig):
                          decoded_cos_tolerance=self.decoded_cos_tolerance)
         require(isinstance(self.inference_val_views, int) and self.inference_val_views >= 0, owner,
                 "inference_val_views must be an int >= 0")
-        for name in ("cache_geometry", "fresh_subsample", "yaw_augmentation", "weight_repeats"):
+        for name in ("cache_geometry", "fresh_subsample", "yaw_augmentation", "depth_noise", "weight_repeats"):
             require(isinstance(getattr(self, name), bool), owner, f"{name} must be true or false")
         require(self.offset_loss in OFFSET_LOSSES, owner, f"offset_loss must be one of {OFFSET_LOSSES}")
         require(self.lr_schedule in LR_SCHEDULES, owner, f"lr_schedule must be one of {LR_SCHEDULES}")
