@@ -320,3 +320,18 @@ def test_pitch_samples_score_every_pitch_of_each_decoded_pair(tiny_checkpoint, s
     assert np.all(np.diff(spread.scores) <= 0)
     with pytest.raises(Exception, match="pitch_samples"):
         PredictConfig(pitch_samples=-1)
+
+
+def test_stage_counts_follow_the_grasps_through_the_pipeline(tiny_checkpoint, synthetic_points):
+    """``timings["num_*"]``: each stage keeps at most what the one before kept, and the last
+    count is the number of grasps returned (no ``max_grasps`` cut)."""
+    config = PredictConfig(antipodal_threshold=0.3, score_threshold=0.0, friction_cone_deg=60.0, max_proposals=3000)
+    camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
+    timings = {}
+    grasps = predict(synthetic_points, checkpoint=tiny_checkpoint, config=config, camera_position=camera, timings=timings)
+    stages = ["num_proposals", "num_antipodal", "num_in_friction_cone", "num_above_threshold", "num_collision_free",
+              "num_unoccluded", "num_after_nms"]
+    counts = [timings[k] for k in stages]
+    assert counts[1] > 0 and counts[-1] == len(grasps) > 0, counts
+    assert all(a >= b for a, b in zip(counts, counts[1:])), counts
+    assert counts[2] < counts[1]                    # the friction cone acted on this cloud
