@@ -3,7 +3,7 @@ every planner plans on the same rendered view of each object at its seeded stabl
 its best ``--sim-grasps`` grasps are simulated on the posed scene mesh.
 
 Objects: the demo's held-out bundled set (seed 0, ``--bundled`` of them) and pybullet's
-``random_urdfs`` from index ``--urdf-start`` (the dense training set uses 000-359; 900-999
+``random_urdfs`` from index ``--urdf-start`` (the dense training set uses 000-360; 900-999
 are kept out of every training set).
 
     python scripts/dense/heldout_eval.py OUT --planner gpnet:CKPT --planner antipodal [--bundled 14] [--urdfs 30]
