@@ -70,8 +70,12 @@ class NoCheckpointError(GpnetError):
 
 class RunExistsError(GpnetError):
     """The run folder ``out`` already holds a run and ``resume`` was not asked for; a front
-    end that spells its arguments otherwise (the CLI's ``--resume``) re-words it from ``out``."""
+    end that spells its arguments otherwise (the CLI's ``--resume``) words it with :meth:`worded`."""
 
     def __init__(self, out):
         self.out = Path(out)
-        super().__init__(f"{out} already holds a run; pass resume=True to continue it or choose a new out")
+        super().__init__(self.worded("resume=True", "out"))
+
+    def worded(self, resume: str, out: str) -> str:
+        """The message with ``resume`` and ``out`` as the names of those two arguments."""
+        return f"{self.out} already holds a run; pass {resume} to continue it or choose a new {out}"

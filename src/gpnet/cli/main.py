@@ -98,7 +98,7 @@ def _in_flag_words(exc: GpnetError) -> str:
     if isinstance(exc, NoCheckpointError):
         return exc.worded(f"--{exc.argument.replace('_', '-')} FILE")
     if isinstance(exc, RunExistsError):
-        return f"{exc.out} already holds a run; pass --resume to continue it or choose a new --out"
+        return exc.worded("--resume", "--out")
     return str(exc)
 
 

@@ -164,21 +164,20 @@ def as_view(item: Any) -> TrainingView:
 MAX_SYNTHETIC_VIEWS = 20_000
 
 
-def _noisy_dataset(spec, noise, seed: int):
-    """``spec`` (a gpnet dataset folder or :class:`GraspViewDataset`) read with ``noise``."""
+def _with_noise(source: Sequence, spec, noise, seed: int) -> Sequence:
+    """``source`` (opened from ``spec``) read through ``noise``: a copy of a
+    :class:`gpnet.data.GraspViewDataset` with the noise and its seed, the only source with
+    depth images."""
     import copy
 
     from gpnet.data import GraspViewDataset
 
-    if isinstance(spec, GraspViewDataset):
-        noisy = copy.copy(spec)
-        noisy.noise, noisy.seed = noise, int(seed)
-        return noisy
-    if isinstance(spec, (str, os.PathLike)) and (Path(spec) / "objects").is_dir() and \
-            any((Path(spec) / "objects").glob("*.h5")):
-        return GraspViewDataset(spec, split="train", noise=noise, seed=seed)
-    what = spec if isinstance(spec, (str, os.PathLike)) else f"a {type(spec).__name__}"
-    raise ConfigError(f"depth noise needs depth images, i.e. a gpnet dataset; {what} is not one")
+    if not isinstance(source, GraspViewDataset):
+        what = spec if isinstance(spec, (str, os.PathLike)) else f"a {type(spec).__name__}"
+        raise ConfigError(f"depth noise needs depth images, i.e. a gpnet dataset; {what} is not one")
+    noisy = copy.copy(source)
+    noisy.noise, noisy.seed = noise, int(seed)
+    return noisy
 
 
 def open_source(spec: str | os.PathLike | Sequence, noise=None, noise_seed: int = 0) -> Sequence:
@@ -188,12 +187,13 @@ def open_source(spec: str | os.PathLike | Sequence, noise=None, noise_seed: int 
     existing sequence (e.g. a torch ``Dataset`` of view mappings).
 
     ``noise``: a :class:`gpnet.render.DepthNoise` for the views' depth images before they
-    become clouds (the reader's noise, view ``i`` seeded ``(noise_seed, i)``: a view gets the same noise every
-    epoch, so labels are mapped to the noisy points and cached geometry stays valid); only a
-    gpnet dataset has depth images, so any other source with ``noise`` is a ConfigError.
+    become clouds (the reader's noise, view ``i`` seeded ``(noise_seed, i)``: a view gets
+    the same noise every epoch, so labels are mapped to the noisy points and cached geometry
+    stays valid); only a gpnet dataset has depth images, so any other source with ``noise``
+    is a ConfigError.
     """
     if noise is not None:
-        return _noisy_dataset(spec, noise, noise_seed)
+        return _with_noise(open_source(spec), spec, noise, noise_seed)
     if not isinstance(spec, (str, os.PathLike)):
         return spec
     text = str(spec)

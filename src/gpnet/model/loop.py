@@ -32,9 +32,9 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
-import math
 import io
 import json
+import math
 import os
 import platform
 import time
@@ -208,7 +208,7 @@ def validation_inputs(indices: Sequence[int], seed: int, inputs: Callable[[int, 
 # ---------------------------------------------------------------------------- run folder
 def depth_noise_of(config):
     """The :class:`gpnet.render.DepthNoise` a trainer's config asks for (``depth_noise``:
-    the reader's default sensor model, seeded by ``config.seed``), or None."""
+    the reader's default sensor model; :func:`set_up_run` seeds it with ``config.seed``), or None."""
     if not getattr(config, "depth_noise", False):
         return None
     from gpnet.render import DepthNoise
