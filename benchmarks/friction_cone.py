@@ -1,6 +1,6 @@
 """Pass rates of inference's friction-cone filter on annotated grasps, per object category.
 
-    python benchmarks/friction_cone.py DATASET [--half-angle 30] [--neighbours 16] [--max-views N]
+    python benchmarks/friction_cone.py DATASET [--half-angle 30] [--neighbours 16] [--max-views N] [--tolerance 0.0035]
 
 For every view of a dataset made by ``gpnet generate`` and every *successful* annotated
 grasp of that view's scene, each of the grasp's two contacts that the view saw (an observed
@@ -15,6 +15,8 @@ contacts and the share that passes with normals oriented towards the view's came
 inference does when the camera is known) and away from the cloud's centroid (the fallback
 for a bare cloud); and the grasps with a visible contact and the share with at least one
 passing contact (the network may decode a grasp from either of its contacts).
+``--tolerance`` is inference's ``PredictConfig.friction_cone_tolerance`` (the cone's apex
+widened by that radius, see :func:`gpnet.model.inference.inside_friction_cone`).
 
 The last column checks the *annotated* closing axis (contact → centre of the annotation)
 at the observed point with the camera-oriented normal: it separates the normal's error
@@ -39,6 +41,7 @@ def main() -> None:
     parser.add_argument("dataset", type=Path)
     parser.add_argument("--half-angle", type=float, default=30.0)
     parser.add_argument("--neighbours", type=int, default=16)
+    parser.add_argument("--tolerance", type=float, default=0.0, help="m, the cone apex's lateral slack")
     parser.add_argument("--max-views", type=int, default=0, help="views per object (0: all)")
     args = parser.parse_args()
 
@@ -72,13 +75,13 @@ def main() -> None:
         targets = torch.as_tensor(np.repeat(centres, 2, axis=0)[visible])
         cloud = torch.as_tensor(points)
         with_camera = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours,
-                                           camera_position=np.asarray(camera.position))
-        without = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours)
+                                           camera_position=np.asarray(camera.position), tolerance=args.tolerance)
+        without = inside_friction_cone(cloud, index, targets, args.half_angle, args.neighbours, tolerance=args.tolerance)
         # the annotation's own axis, moved to the observed point: centre target p + (c − contact)
         own_axis = torch.as_tensor(points[nearest[visible]] + np.repeat(centres, 2, axis=0)[visible]
                                    - contacts.reshape(-1, 3)[visible])
         annotated = inside_friction_cone(cloud, index, own_axis, args.half_angle, args.neighbours,
-                                         camera_position=np.asarray(camera.position))
+                                         camera_position=np.asarray(camera.position), tolerance=args.tolerance)
         grasp_of = np.repeat(np.arange(len(centres)), 2)[visible]
         per_grasp = [np.bincount(grasp_of, weights=ok.numpy().astype(float), minlength=len(centres)) > 0
                      for ok in (with_camera, without)]

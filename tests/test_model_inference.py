@@ -242,6 +242,29 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(tiny_checkpoint,
         PredictConfig(friction_cone_deg=-1.0)
 
 
+def test_friction_cone_tolerance_widens_the_apex_by_a_disc():
+    """A flat patch z = 0 seen from above (inward normal -Z): a centre 2 mm deep and 3 mm to the
+    side (a thin wall's grasp from an observed point off the contact) is 56° off the normal,
+    out of a 30° cone, yet within tan(30°)·2 mm + 3.5 mm of the normal line."""
+    from gpnet.model.inference import inside_friction_cone
+
+    g = np.linspace(-0.01, 0.01, 21)
+    patch = torch.tensor(np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3))
+    idx = torch.tensor([220] * 5)                                     # the patch's middle point
+    centres = torch.tensor([[0.003, 0.0, -0.002],    # thin wall: in only with the tolerance
+                            [0.0, 0.0, -0.002],      # along the normal: in either way
+                            [0.003, 0.0, 0.002],     # outward: never
+                            [0.03, 0.0, -0.02],      # 56° off, far from the apex: out either way
+                            [0.0045, 0.0, -0.0015]])  # 4.5 mm > tan(30°)·1.5 mm + 3.5 mm = 4.37 mm: out
+    camera = np.array([0.0, 0.0, 0.5])
+    plain = inside_friction_cone(patch, idx, centres, 30.0, camera_position=camera)
+    wide = inside_friction_cone(patch, idx, centres, 30.0, camera_position=camera, tolerance=0.0035)
+    assert plain.tolist() == [False, True, False, False, False]
+    assert wide.tolist() == [True, True, False, False, False]
+    with pytest.raises(Exception, match="friction_cone_tolerance"):
+        PredictConfig(friction_cone_tolerance=-0.001)
+
+
 def test_occlusion_check_keeps_only_grasps_the_view_could_check(tiny_checkpoint, synthetic_points):
     from gpnet.grasp.occlusion import occluded_fraction
     from gpnet.gripper import load_gripper

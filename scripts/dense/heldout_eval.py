@@ -4,9 +4,11 @@ its best ``--sim-grasps`` grasps are simulated on the posed scene mesh.
 
 Objects: the demo's held-out bundled set (seed 0, ``--bundled`` of them) and pybullet's
 ``random_urdfs`` from index ``--urdf-start`` (the dense training set uses 000-360; 900-999
-are kept out of every training set).
+are kept out of every training set), and/or every mesh of ``--sources DIR`` (the method check's
+30 held-out GPNet meshes, prepared with ``--scale-policy none`` to keep their own size).
 
     python scripts/dense/heldout_eval.py OUT --planner gpnet:CKPT --planner antipodal [--bundled 14] [--urdfs 30]
+    python scripts/dense/heldout_eval.py OUT --planner gpnet:CKPT --bundled 0 --urdfs 0 --sources DIR --scale-policy none
 
 Prints and writes ``OUT/heldout.json``: per planner success@10/30/50/100 % (mean over objects,
 an object without grasps counts 0), grasps per view (median, mean) and the outcome counts.
@@ -22,8 +24,9 @@ from gpnet.evaluate.planners import Observation, make_planner
 from gpnet.evaluate.simulation import ProtocolSimulator, mesh_targets
 from gpnet.evaluate.topk import SIM_TOP_K_RULE, success_at_k
 from gpnet.model.inference import PredictConfig
-from gpnet.objects import prepare_object
+from gpnet.objects import ObjectConfig, prepare_object
 from gpnet.objects.bundled import bundled_objects
+from gpnet.objects.loading import MESH_SUFFIXES
 from gpnet.objects.pybullet_data import pybullet_meshes
 from gpnet.objects.urdf import write_posed_parts
 from gpnet.render import ViewConfig
@@ -44,7 +47,10 @@ def main():
     ap.add_argument("--sim-grasps", type=int, default=20)
     ap.add_argument("--n-grasps", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sources", type=Path, default=None, help="a folder of meshes to add (their stems are the ids)")
+    ap.add_argument("--scale-policy", default=None, help="ObjectConfig.scale_policy (default: the config's own)")
     args = ap.parse_args()
+    object_config = ObjectConfig() if args.scale_policy is None else ObjectConfig(scale_policy=args.scale_policy)
     sources = args.out / "sources"
     sources.mkdir(parents=True, exist_ok=True)
     ids = []
@@ -56,10 +62,18 @@ def main():
     for object_id, path in urdfs:
         shutil.copyfile(path, sources / f"{object_id}.obj")
         ids.append(object_id)
+    if args.sources is not None:
+        extra = sorted(p for p in args.sources.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+        if not extra:
+            ap.error(f"no meshes in {args.sources}")
+        ids += [path.stem for path in extra]
+    # --sources meshes are read in place (not copied into OUT/sources, where a rerun would take them for bundled ones)
+    paths = {p.stem: p for p in sources.iterdir() if p.suffix.lower() in MESH_SUFFIXES}
+    paths.update({p.stem: p for p in extra} if args.sources is not None else {})
     view_config = ViewConfig(width=320, height=240)
     observations = {}
     for object_id in ids:
-        prepared = prepare_object(sources / f"{object_id}.obj", args.out / "objects", object_id=object_id)
+        prepared = prepare_object(paths[object_id], args.out / "objects", object_config, object_id=object_id)
         pose = table_scene_pose(prepared, args.seed)
         write_posed_parts(prepared.collision_parts, pose, args.out / "scenes" / f"{object_id}.obj")
         observed = render_view_cloud(prepared, 0, args.seed, view_config, pose=pose)
@@ -90,8 +104,10 @@ def main():
             rows.append({"object_id": object_id, "grasps": n, "success": np.asarray(success).tolist()})
         succ = np.array([r["success"] for r in rows])
         counts = np.array([r["grasps"] for r in rows])
-        groups = {"bundled": [i for i, o in enumerate(ids) if not o.startswith("random_urdfs")],
-                  "random_urdfs": [i for i, o in enumerate(ids) if o.startswith("random_urdfs")]}
+        own = {p.stem for p in args.sources.iterdir()} if args.sources is not None else set()
+        groups = {"bundled": [i for i, o in enumerate(ids) if not o.startswith("random_urdfs") and o not in own],
+                  "random_urdfs": [i for i, o in enumerate(ids) if o.startswith("random_urdfs")],
+                  "sources": [i for i, o in enumerate(ids) if o in own]}
         summary = {"success_at": dict(zip(map(str, TOP_K), succ.mean(0).round(2).tolist())),
                    "by_set": {k: dict(zip(map(str, TOP_K), succ[v].mean(0).round(2).tolist())) for k, v in groups.items() if v},
                    "grasps_median": float(np.median(counts)), "grasps_mean": float(counts.mean()),

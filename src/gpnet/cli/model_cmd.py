@@ -166,6 +166,10 @@ def register(app: typer.Typer) -> None:
         friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
                                             "closing axis is farther than this (degrees) from the contact's inward "
                                             "normal (0: off)."),
+        friction_cone_tolerance: float = typer.Option(0.0, "--friction-cone-tolerance", min=0.0, help="Widen the "
+                                                      "friction cone's apex by a disc of this radius (m): the "
+                                                      "contact is an observed point up to the label radius, 0.0035, "
+                                                      "from the true one (0: off)."),
         pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
                                           "(bin centres of cos) per decoded contact pair; the classifier ranks them (0: "
                                           "the regressed pitch only)."),
@@ -208,7 +212,8 @@ def register(app: typer.Typer) -> None:
 
             torch.set_num_threads(threads)
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
-                               friction_cone_deg=friction_cone, score_threshold=score_threshold,
+                               friction_cone_deg=friction_cone, friction_cone_tolerance=friction_cone_tolerance,
+                               score_threshold=score_threshold,
                                pitch_samples=pitch_samples, max_occluded=max_occluded)
         check_prediction_output(out)
         common = dict(checkpoint=checkpoint, config=config, device=device, out=out)

@@ -19,6 +19,8 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`,
    oriented by the view's camera when it is known (``camera_position``, a depth input) and
    away from the cloud's centroid otherwise, which is wrong on concave surfaces;
+   ``friction_cone_tolerance`` widens the cone's apex by a disc, off by default: see
+   :func:`inside_friction_cone`;
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), optionally give each decoded
@@ -85,6 +87,7 @@ class PredictConfig(StageConfig):
     max_grasps: int = 0          # 0: keep all
     seed: int = 0                # cloud subsampling and proposal subset
     friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
+    friction_cone_tolerance: float = 0.0  # m: lateral slack of the cone's apex (inside_friction_cone)
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
@@ -103,6 +106,7 @@ class PredictConfig(StageConfig):
                              max_grasps=self.max_grasps, approach_distance=self.approach_distance)
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
         require(0.0 <= self.friction_cone_deg <= 180.0, owner, "friction_cone_deg must be in [0, 180] (0: off)")
+        require_non_negative(owner, friction_cone_tolerance=self.friction_cone_tolerance)
         require(isinstance(self.pitch_samples, int) and not isinstance(self.pitch_samples, bool)
                 and 0 <= self.pitch_samples <= 64, owner, "pitch_samples must be an integer in [0, 64]")
         require(0.0 <= self.max_occluded <= 1.0, owner, "max_occluded must be in [0, 1] (1: off)")
@@ -204,18 +208,32 @@ def decode_grasps(contacts, centres, cos, scores) -> Grasps:
 
 
 def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
-                         half_angle_deg: float, neighbours: int = 16, camera_position=None) -> torch.Tensor:
+                         half_angle_deg: float, neighbours: int = 16, camera_position=None,
+                         tolerance: float = 0.0) -> torch.Tensor:
     """``(Q,)`` bool: the closing axis from contact ``points[contact_index]`` to ``centres (Q, 3)``
     is within ``half_angle_deg`` of the inward surface normal at the contact (PCA normal of
     the cloud ``points (P, 3)``, oriented towards ``camera_position (3,)`` (m, the points'
     frame) when the view's camera is known, else away from the cloud's centroid; see
-    :func:`gpnet.model.ops.estimate_normals`)."""
+    :func:`gpnet.model.ops.estimate_normals`).
+
+    ``tolerance`` (m) widens the cone by a disc of that radius about its apex: a centre
+    passes when its distance from the normal line through the contact is at most
+    ``tan(half_angle) * depth + tolerance`` (``depth > 0`` along the inward normal), i.e. when
+    the axis from *some* point within ``tolerance`` of the contact, across the normal, is inside
+    the cone. The network's contact is an observed point up to the label radius from the
+    true one, which on a thin wall (centre a few mm deep) tilts ``p -> c`` far out of any cone
+    while the grasp itself is sound. Cones of 90° or more ignore the tolerance."""
     from gpnet.model.ops import estimate_normals
 
     used, inverse = torch.unique(contact_index, return_inverse=True)
-    normals = estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
-    axis = torch.nn.functional.normalize(centres - points[contact_index], dim=-1)
-    return (axis * -normals).sum(-1) > math.cos(math.radians(half_angle_deg))
+    inward = -estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
+    offset = centres - points[contact_index]
+    depth = (offset * inward).sum(-1)
+    inside = depth > offset.norm(dim=-1) * math.cos(math.radians(half_angle_deg))
+    if tolerance > 0 and half_angle_deg < 90.0:
+        lateral = (offset - depth[:, None] * inward).norm(dim=-1)
+        inside |= (depth > 0) & (lateral <= math.tan(math.radians(half_angle_deg)) * depth + tolerance)
+    return inside
 
 
 def _sync(device) -> None:
@@ -260,7 +278,8 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
-        ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position)
+        ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position,
+                                   tolerance=config.friction_cone_tolerance)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
     timings["num_in_friction_cone"] = int(pi.shape[0])
     if config.pitch_samples:

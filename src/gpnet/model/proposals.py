@@ -229,11 +229,14 @@ def _csr_from_sorted(crow: torch.Tensor, cols: torch.Tensor, values: torch.Tenso
         return torch.sparse_csr_tensor(crow, cols, values, shape, check_invariants=False)
 
 
-def _csr_transposed(rows: torch.Tensor, cols: torch.Tensor, values: torch.Tensor, n_rows: int, n_cols: int):
+def _csr_transposed(rows: torch.Tensor, cols: torch.Tensor, values: list[torch.Tensor], n_rows: int, n_cols: int):
+    """``Sᵀ`` as CSR for each of ``values`` (matrices sharing the structure ``rows, cols``):
+    the sort of the shared structure is done once."""
     order = torch.argsort(cols * n_rows + rows)
     crow = torch.zeros(n_cols + 1, dtype=torch.long, device=rows.device)
     crow[1:] = torch.cumsum(torch.bincount(cols, minlength=n_cols), 0)
-    return _csr_from_sorted(crow, rows[order], values[order], (n_cols, n_rows))
+    t_cols = rows[order]
+    return [_csr_from_sorted(crow, t_cols, v[order], (n_cols, n_rows)) for v in values]
 
 
 class _SparseRowsTimesDense(torch.autograd.Function):
@@ -256,8 +259,8 @@ class _SparseRowsTimesDense(torch.autograd.Function):
             c = grad.shape[1] // 2
             q = grad.shape[0]
             g1, g2 = grad[:, :c].contiguous(), grad[:, c:].contiguous()
-            grad_features = (_csr_transposed(rows, cols, values1, q, ctx.n_points) @ g1
-                             + _csr_transposed(rows, cols, values2, q, ctx.n_points) @ g2)
+            t1, t2 = _csr_transposed(rows, cols, [values1, values2], q, ctx.n_points)
+            grad_features = t1 @ g1 + t2 @ g2
         return grad_features, None, None, None, None, None
 
 
