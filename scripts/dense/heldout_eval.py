@@ -62,14 +62,14 @@ def main():
     for object_id, path in urdfs:
         shutil.copyfile(path, sources / f"{object_id}.obj")
         ids.append(object_id)
+    extra = []  # --sources meshes, read in place (in OUT/sources a rerun would take them for bundled ones)
     if args.sources is not None:
         extra = sorted(p for p in args.sources.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
         if not extra:
             ap.error(f"no meshes in {args.sources}")
         ids += [path.stem for path in extra]
-    # --sources meshes are read in place (not copied into OUT/sources, where a rerun would take them for bundled ones)
-    paths = {p.stem: p for p in sources.iterdir() if p.suffix.lower() in MESH_SUFFIXES}
-    paths.update({p.stem: p for p in extra} if args.sources is not None else {})
+    paths = {p.stem: p for p in [*sources.iterdir(), *extra] if p.suffix.lower() in MESH_SUFFIXES}
+    own = {p.stem for p in extra}
     view_config = ViewConfig(width=320, height=240)
     observations = {}
     for object_id in ids:
@@ -104,7 +104,6 @@ def main():
             rows.append({"object_id": object_id, "grasps": n, "success": np.asarray(success).tolist()})
         succ = np.array([r["success"] for r in rows])
         counts = np.array([r["grasps"] for r in rows])
-        own = {p.stem for p in args.sources.iterdir()} if args.sources is not None else set()
         groups = {"bundled": [i for i, o in enumerate(ids) if not o.startswith("random_urdfs") and o not in own],
                   "random_urdfs": [i for i, o in enumerate(ids) if o.startswith("random_urdfs")],
                   "sources": [i for i, o in enumerate(ids) if o in own]}

@@ -27,8 +27,8 @@ def main() -> None:
         ap.error(f"no .obj meshes in {args.meshes}")
     rng = np.random.default_rng(0)
     held, left = [], list(ids)
+    named = tuple(p for p, _ in STRATA if p)
     for prefix, count in STRATA:
-        named = tuple(p for p, _ in STRATA if p)
         pool = [i for i in left if (i.startswith(prefix) if prefix else not i.startswith(named))]
         if len(pool) < count:
             ap.error(f"only {len(pool)} objects for stratum {prefix or 'other'!r}, need {count}")

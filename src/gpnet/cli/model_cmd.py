@@ -15,6 +15,7 @@ from typing import Optional
 import typer
 
 from gpnet.cli.common import OVERWRITE_HINT, UsageError
+from gpnet.data.labels import LabelConfig
 
 #: :data:`gpnet.model.run.MODEL_PRESETS`.
 MODEL_PRESETS = ("default", "compact", "tiny")
@@ -168,8 +169,8 @@ def register(app: typer.Typer) -> None:
                                             "normal (0: off)."),
         friction_cone_tolerance: float = typer.Option(0.0, "--friction-cone-tolerance", min=0.0, help="Widen the "
                                                       "friction cone's apex by a disc of this radius (m): the "
-                                                      "contact is an observed point up to the label radius, 0.0035, "
-                                                      "from the true one (0: off)."),
+                                                      "contact is an observed point up to the label radius, "
+                                                      f"{LabelConfig().contact_tolerance:g}, from the true one (0: off)."),
         pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
                                           "(bin centres of cos) per decoded contact pair; the classifier ranks them (0: "
                                           "the regressed pitch only)."),
