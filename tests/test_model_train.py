@@ -265,3 +265,20 @@ def test_training_on_decoded_grasps(tmp_path, views):
     assert all(r["train_decoded"] == 0 for r in plain)
     with pytest.raises(ConfigError, match="decoded_grasps_per_view"):
         TrainConfig(decoded_grasps_per_view=-1)
+
+
+def test_concat_views_joins_sources_and_skips_repeated_objects():
+    from gpnet.model.batch import ConcatViews, ViewList, object_ids_of
+
+    a = ViewList(synthetic_views(2, 2, seed=0))
+    b = ViewList(synthetic_views(1, 2, seed=0) + synthetic_views(1, 2, seed=1))  # one object of a's, one new
+    ids_a, ids_b = object_ids_of(a), object_ids_of(b)
+    both = ConcatViews([a, b])
+    new_b = [i for i in ids_b if i not in set(ids_a)]
+    assert len(new_b) > 0 and len(new_b) < len(ids_b)
+    assert both.view_object_ids() == ids_a + new_b
+    assert len(both) == len(ids_a) + len(new_b)
+    assert both[len(ids_a)].object_id == new_b[0] and both[0].object_id == ids_a[0]
+    assert len(ConcatViews([a, b], skip_repeated_objects=False)) == len(ids_a) + len(ids_b)
+    with pytest.raises(ConfigError):
+        ConcatViews([])

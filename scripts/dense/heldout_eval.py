@@ -11,7 +11,8 @@ are kept out of every training set), and/or every mesh of ``--sources DIR`` (the
     python scripts/dense/heldout_eval.py OUT --planner gpnet:CKPT --bundled 0 --urdfs 0 --sources DIR --scale-policy none
 
 Prints and writes ``OUT/heldout.json``: per planner success@10/30/50/100 % (mean over objects,
-an object without grasps counts 0), grasps per view (median, mean) and the outcome counts.
+an object without grasps counts 0), grasps per view (median, mean), the outcome counts and, for gpnet, the
+median count left after each inference stage (``funnel_median``).
 """
 import argparse
 import json
@@ -92,8 +93,9 @@ def main():
         rows, outcomes = [], {}
         for object_id in ids:
             obs = observations.get(object_id)
-            grasps = planner.plan(obs)[0] if obs is not None else None
+            grasps, timing = planner.plan(obs) if obs is not None else (None, {})
             n = 0 if grasps is None else len(grasps)
+            funnel = {k[4:-2]: int(v) for k, v in timing.items() if k.startswith("num_")}  # gpnet's stage counts
             success = np.zeros(len(TOP_K))
             if n:
                 top = grasps[:args.sim_grasps]
@@ -101,7 +103,7 @@ def main():
                 success = success_at_k(outcome == simulator.success_code, TOP_K, SIM_TOP_K_RULE)
                 for code in outcome:
                     outcomes[names[int(code)]] = outcomes.get(names[int(code)], 0) + 1
-            rows.append({"object_id": object_id, "grasps": n, "success": np.asarray(success).tolist()})
+            rows.append({"object_id": object_id, "grasps": n, "success": np.asarray(success).tolist(), "funnel": funnel})
         succ = np.array([r["success"] for r in rows])
         counts = np.array([r["grasps"] for r in rows])
         groups = {"bundled": [i for i, o in enumerate(ids) if not o.startswith("random_urdfs") and o not in own],
@@ -110,7 +112,10 @@ def main():
         summary = {"success_at": dict(zip(map(str, TOP_K), succ.mean(0).round(2).tolist())),
                    "by_set": {k: dict(zip(map(str, TOP_K), succ[v].mean(0).round(2).tolist())) for k, v in groups.items() if v},
                    "grasps_median": float(np.median(counts)), "grasps_mean": float(counts.mean()),
-                   "objects_without_grasps": int((counts == 0).sum()), "outcomes": outcomes, "rows": rows}
+                   "objects_without_grasps": int((counts == 0).sum()), "outcomes": outcomes,
+                   "funnel_median": {k: float(np.median([r["funnel"].get(k, 0) for r in rows]))
+                                     for k in dict.fromkeys(k for r in rows for k in r["funnel"])},
+                   "rows": rows}
         report["planners"][spec] = summary
         print(spec, json.dumps({k: v for k, v in summary.items() if k != "rows"}), flush=True)
     (args.out / "heldout.json").write_text(json.dumps(report, indent=1))

@@ -144,6 +144,40 @@ class ViewList(Sequence):
         return [v.object_id for v in self.views]
 
 
+class ConcatViews(Sequence):
+    """Several view sources as one, for training on more than one dataset.
+
+    ``skip_repeated_objects``: a view whose object id already occurs in an earlier source is
+    left out (two datasets made from overlapping object lists must not weigh an object twice,
+    nor put it on both sides of the validation split).
+    """
+
+    def __init__(self, sources: Sequence[Sequence], skip_repeated_objects: bool = True):
+        if not sources:
+            raise ConfigError("ConcatViews: no sources")
+        self.sources = list(sources)
+        self.items: list[tuple[int, int]] = []   # (source, index in it)
+        self.object_ids: list[str] = []
+        seen: set[str] = set()
+        for s, source in enumerate(self.sources):
+            ids = object_ids_of(source)
+            for i, object_id in enumerate(ids):
+                if not (skip_repeated_objects and object_id in seen):
+                    self.items.append((s, i))
+                    self.object_ids.append(object_id)
+            seen.update(ids)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i):
+        s, j = self.items[i]
+        return self.sources[s][j]
+
+    def view_object_ids(self) -> list[str]:
+        return list(self.object_ids)
+
+
 def object_ids_of(source: Sequence) -> list[str]:
     """Object id of every view of a source (cheaply where the source can tell without loading:
     :class:`NpzViewFolder`, :class:`ViewList`, :class:`gpnet.data.GraspViewDataset`)."""
