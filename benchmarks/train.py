@@ -4,13 +4,15 @@ per-view geometry cache, on the same views.
 Settings, each timed over the same ``--steps`` views (after one warm-up pass that also
 fills the cache):
 
-* ``before``  — no geometry cache, point candidates from dense distances (the training
-  step as it was before the cache and the k-d tree);
-* ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices from
-  the cache, point candidates from a k-d tree;
+* ``before``  — no geometry cache, point candidates from dense distances, in-place ReLUs and
+  ``amax`` group pooling (the training step as it was when #14 was filed);
+* ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices and the
+  neighbour candidates from the cache (k-d tree candidates on a miss);
 * ``cached + weight_repeats`` — also weighting instead of repeating scarce examples (fewer
   rows per step when a view has few annotated grasps);
-* ``cached + yaw`` — with yaw augmentation (the cache stays valid under it).
+* ``cached + yaw`` — with yaw augmentation (the cache stays valid under it);
+* ``cached + repeats, half rows`` — weight repeats and half the sampled rows per step (2,000
+  proposals and 1,000 annotated grasps instead of 4,000 and 2,000).
 
 Model and loss settings are the shipped checkpoint's recipe (compact model, 256 decoded
 grasps, angle weight 1).  With ``--threads 1`` (default) the wall time estimates one core;
@@ -40,8 +42,8 @@ def _time(model, views, config, cache, yaw: bool) -> tuple[float, float]:
     for i, v in enumerate(views):
         t0, c0 = time.perf_counter(), time.process_time()
         angle = float(np.random.default_rng(i).uniform(0, 2 * np.pi)) if yaw else 0.0
-        x, st, plan = _view_step_inputs(model, v, config, np.random.default_rng(i), "cpu", i, cache, (i, -1), angle)
-        terms, _ = _step_loss(model, model, x, st, config, plan)
+        x, st, plan, candidates = _view_step_inputs(model, v, config, np.random.default_rng(i), "cpu", i, cache, (i, -1), angle)
+        terms, _ = _step_loss(model, model, x, st, config, plan, candidates)
         opt.zero_grad(set_to_none=True)
         terms["total"].backward()
         opt.step()
@@ -63,23 +65,29 @@ def main() -> None:
     torch.manual_seed(0)
     model = GPNet(GPNetConfig.compact())
     base = TrainConfig(decoded_grasps_per_view=256, angle_weight=1.0)
-    from gpnet.model import proposals
+    from gpnet.model import backbone, proposals
 
     settings = [
         ("before", base, None, False, True),
         ("cached", base, GeometryCache(), False, False),
         ("cached + weight_repeats", base.replace(weight_repeats=True), GeometryCache(), False, False),
         ("cached + yaw", base.replace(yaw_augmentation=True), GeometryCache(), True, False),
+        ("cached + repeats, half rows", base.replace(weight_repeats=True, proposals_per_view=2000, grasps_per_view=1000),
+         GeometryCache(), False, False),
     ]
     print(f"{len(views)} views of {args.data}, points per view: median "
           f"{int(np.median([len(v.points) for v in views]))}; {args.threads} thread(s)")
     print(f"{'setting':28s} {'s/step':>8s} {'CPU s/step':>11s} {'views/s/core':>13s} {'vs before':>10s}")
     first = None
+    relus = [m for m in model.modules() if isinstance(m, torch.nn.ReLU)]
     for name, config, cache, yaw, dense in settings:
-        patch = mock.patch.object(proposals, "point_candidates", proposals.point_candidates_dense) if dense \
-            else mock.patch.object(proposals, "point_candidates", proposals.point_candidates)
-        with patch, mock.patch("gpnet.model.network.point_candidates", proposals.point_candidates_dense if dense
-                               else proposals.point_candidates):
+        for m in relus:
+            m.inplace = dense
+        candidates = proposals.point_candidates_dense if dense else proposals.point_candidates
+        pool = (lambda t: t.amax(dim=2)) if dense else backbone.group_max
+        with mock.patch.object(proposals, "point_candidates", candidates), \
+                mock.patch("gpnet.model.network.point_candidates", candidates), \
+                mock.patch("gpnet.model.backbone.group_max", pool):
             _time(model, views[:3] if cache is None else views, config, cache, yaw)  # warm-up (fills the cache)
             wall, cpu = _time(model, views, config, cache, yaw)
         first = first or cpu

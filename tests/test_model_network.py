@@ -95,6 +95,29 @@ def test_point_candidates_kdtree_matches_dense_twin(cap):
     assert torch.allclose(fast.distance[fast.valid], (pts[:, None] - pts[fast.index]).norm(dim=-1)[fast.valid])
 
 
+@pytest.mark.parametrize("cap", [400, 12])
+def test_compact_candidates_round_trip(cap):
+    """compact → expand gives the same candidates exactly; on a rotated copy of the cloud the
+    lists are kept and the distances are those of the rotated points."""
+    from gpnet.model.augment import yaw_matrix
+
+    rng = np.random.default_rng(5)
+    pts = torch.tensor(rng.uniform(-0.03, 0.03, (1200, 3)), dtype=torch.float32)
+    full = point_candidates(pts, 0.011, cap)
+    small = full.compact()
+    assert small.cols.dtype == torch.int16 and small.cols.numel() == int(full.valid.sum()) > 5 * len(pts)
+    back = small.expand(pts)
+    assert torch.equal(back.index, full.index) and torch.equal(back.valid, full.valid)
+    assert torch.equal(back.distance, full.distance)
+    turned = pts @ torch.tensor(yaw_matrix(0.9), dtype=torch.float32).T
+    moved = small.expand(turned)
+    assert torch.equal(moved.index, full.index)
+    assert torch.allclose(moved.distance[moved.valid], full.distance[full.valid], atol=1e-7)
+    assert not torch.equal(moved.distance, full.distance)  # measured in the rotated points
+    with pytest.raises(ValueError, match="1200 points"):
+        small.expand(pts[:10])
+
+
 def test_disc_is_flattened_along_the_axis():
     # p at the origin, anchor along +z: a point 0.008 m across the axis is in, 0.008 m along it is not
     pts = torch.tensor([[0.0, 0.0, 0.0], [0.008, 0.0, 0.0], [0.0, 0.0, 0.008], [0.0, 0.0, 0.005]])
@@ -189,3 +212,24 @@ def test_prepare_cloud_crops_and_subsamples():
     assert x.shape == (cfg.max_points, 3) and x.dtype == torch.float32
     assert (x[:, 2] > cfg.table_height).all() and (x[:, :2].abs() <= 0.11).all() and (x[:, 2] <= 0.22).all()
     torch.testing.assert_close(prepare_cloud(pts, cfg, seed=1), x)
+
+
+def test_group_max_matches_amax_with_padding_repeats_and_relu_zeros():
+    """group_max (max with indices) gives amax's values and, through a gather with the ball
+    query's repeated padding slots and a ReLU, the same gradient to the point features."""
+    from gpnet.model.backbone import group_max
+    from gpnet.model.ops.group_points import group_points
+
+    gen = torch.Generator().manual_seed(0)
+    feats = torch.randn(1, 40, 8, generator=gen)
+    index = torch.randint(0, 40, (1, 12, 6), generator=gen)
+    index[0, :, 4:] = index[0, :, :1]            # padding: the first neighbour repeated
+    weight = torch.randn(8, 8, generator=gen)
+    grads = []
+    for pool in (group_max, lambda t: t.amax(dim=2)):
+        f = feats.clone().requires_grad_()
+        out = pool(torch.relu(group_points(f, index) @ weight))
+        (out * torch.arange(out.numel(), dtype=out.dtype).reshape(out.shape)).sum().backward()
+        grads.append((out.detach(), f.grad))
+    assert torch.equal(grads[0][0], grads[1][0])
+    assert grads[0][1].abs().sum() > 0 and torch.allclose(grads[0][1], grads[1][1], atol=1e-6)

@@ -42,8 +42,8 @@ def model():
 
 
 def _loss(model, view, config, cache, yaw=0.0, seed=3):
-    x, st, plan = _view_step_inputs(model, view, config, np.random.default_rng(seed), "cpu", 0, cache, (0, -1), yaw)
-    terms, _ = _step_loss(model, model, x, st, config, plan)
+    x, st, plan, candidates = _view_step_inputs(model, view, config, np.random.default_rng(seed), "cpu", 0, cache, (0, -1), yaw)
+    terms, _ = _step_loss(model, model, x, st, config, plan, candidates)
     return {k: float(v.detach()) for k, v in terms.items()}, plan
 
 
@@ -54,6 +54,10 @@ def test_cached_and_uncached_steps_give_the_same_loss(model, views):
     first, _ = _loss(model, views[0], config, cache)
     again, plan = _loss(model, views[0], config, cache)  # from the cache now
     assert len(cache.entries) == 1 and plan is not None and plain["total"] > 0
+    x0 = prepare_cloud(views[0].points, TINY, seed=0)
+    fresh_lists = model.candidates(x0)
+    cached_lists = cache.entries[(0, -1)][2].expand(x0)   # the step used these, not a fresh k-d tree
+    assert torch.equal(fresh_lists.index, cached_lists.index) and torch.equal(fresh_lists.distance, cached_lists.distance)
     assert plain == first == again
     # a yawed step reuses the cache: same plan as computed afresh on the rotated cloud
     x = prepare_cloud(views[0].points, TINY, seed=0)

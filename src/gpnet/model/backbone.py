@@ -73,8 +73,18 @@ def shared_mlp(widths: Sequence[int], norm: str = "none", last_activation: bool 
         if last_activation or i < len(widths) - 2:
             if norm == "layer":
                 layers.append(nn.LayerNorm(b))
-            layers.append(nn.ReLU(inplace=True))
+            layers.append(nn.ReLU())  # not in place: on the view nn.Linear returns for 3-D input, backward would copy it
     return nn.Sequential(*layers)
+
+
+def group_max(grouped: torch.Tensor) -> torch.Tensor:
+    """``(B, M, K, C)`` → ``(B, M, C)``: the max over each group's ``K`` samples.
+
+    ``max`` with indices, not ``amax``: its backward is one scatter where amax's compares and
+    counts ties. The gradients differ only on ties: the ball query's repeated padding slots (the
+    same point, so what its features receive is the same) and zeros after a ReLU (gradient 0).
+    """
+    return grouped.max(dim=2).values
 
 
 class SetAbstractionMSG(nn.Module):
@@ -110,7 +120,7 @@ class SetAbstractionMSG(nn.Module):
             grouped = group_points(xyz, idx) - centres[:, :, None, :]
             if features is not None:
                 grouped = torch.cat([grouped, group_points(features, idx)], dim=-1)
-            outputs.append(mlp(grouped).amax(dim=2))
+            outputs.append(group_max(mlp(grouped)))
         return centres, torch.cat(outputs, dim=-1)
 
 

@@ -55,6 +55,40 @@ class Candidates:
     distance: torch.Tensor
     valid: torch.Tensor
 
+    def compact(self) -> "CompactCandidates":
+        """The neighbour lists alone, on the CPU, without padding and with int16 indices where
+        they fit, for caches (:class:`CompactCandidates`; distances are not kept)."""
+        valid = self.valid.cpu()
+        count = valid.sum(1)
+        cols = self.index.cpu()[valid]               # row-major: each row's columns ascending
+        small = cols.numel() == 0 or int(cols.max()) < 2 ** 15
+        return CompactCandidates(count.to(torch.int32), cols.to(torch.int16 if small else torch.int32))
+
+
+@dataclasses.dataclass(frozen=True)
+class CompactCandidates:
+    """:class:`Candidates` without padding or distances: ``count (P,)`` int32 neighbours of
+    each point and ``cols (sum(count),)`` int16/int32 their indices, row after row (a CSR
+    list). Depends only on which points are near which, so a cloud rotated about any axis
+    keeps it (up to the rounding of points at the radius)."""
+
+    count: torch.Tensor
+    cols: torch.Tensor
+
+    def expand(self, points: torch.Tensor) -> Candidates:
+        """The :class:`Candidates` of ``points (P, 3)`` (m) with these neighbour lists, the
+        distances measured in ``points`` as :func:`point_candidates` measures them."""
+        p = points.shape[0]
+        if self.count.shape[0] != p:
+            raise ValueError(f"CompactCandidates of {self.count.shape[0]} points used for a cloud of {p}")
+        count = self.count.numpy()
+        rows = np.repeat(np.arange(p), count)
+        cols = self.cols.numpy().astype(np.int64)
+        dist = _pair_distance(points.detach().cpu().numpy(), rows, cols)
+        dev = points.device
+        return _pack_candidates(torch.from_numpy(rows).to(dev), torch.from_numpy(cols).to(dev),
+                                torch.from_numpy(dist).to(device=dev, dtype=points.dtype), p, points)
+
 
 def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:
     """The :class:`Candidates` of every point of ``points (P, 3)`` (m), computed once per cloud
@@ -75,7 +109,7 @@ def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int =
     p = x.shape[0]
     rows = np.concatenate([np.arange(p), pairs[:, 0], pairs[:, 1]])
     cols = np.concatenate([np.arange(p), pairs[:, 1], pairs[:, 0]])
-    dist = np.linalg.norm(x[rows] - x[cols], axis=1)
+    dist = _pair_distance(x, rows, cols)
     keep = (dist < radius) | (rows == cols)
     rows, cols, dist = rows[keep], cols[keep], dist[keep]
     count = np.bincount(rows, minlength=p)
@@ -91,17 +125,23 @@ def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int =
 
 
 def _pack_candidates(rows: torch.Tensor, cols: torch.Tensor, dist: torch.Tensor, p: int, points) -> Candidates:
+    """Pad row-major ``(rows, cols, dist)`` entries (rows non-decreasing) to ``(P, W)``."""
     count = torch.bincount(rows, minlength=p)
     width = max(int(count.max()) if p else 1, 1)
-    start = torch.cumsum(count, 0) - count
-    slot = torch.arange(rows.shape[0], device=points.device) - start[rows]
+    # row-major entries fill the row-major True slots of the mask in order
+    valid = torch.arange(width, device=points.device)[None, :] < count[:, None]
     index = torch.zeros(p, width, dtype=torch.long, device=points.device)
     distance = torch.full((p, width), float("inf"), dtype=points.dtype, device=points.device)
-    valid = torch.zeros(p, width, dtype=torch.bool, device=points.device)
-    index[rows, slot] = cols
-    distance[rows, slot] = dist
-    valid[rows, slot] = True
+    index[valid] = cols
+    distance[valid] = dist
     return Candidates(index, distance, valid)
+
+
+def _pair_distance(x: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``|x[rows] − x[cols]|`` in ``x``'s dtype: the one measurement of candidate distances
+    (a cached list's, :meth:`CompactCandidates.expand`, equals a fresh one's bit for bit)."""
+    d = x[rows] - x[cols]
+    return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
 def point_candidates_dense(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:

@@ -65,6 +65,7 @@ from gpnet.model.loop import (LR_SCHEDULES, Dist, Run, evaluating, init_distribu
                               set_up_run, split_objects, validation_inputs)
 from gpnet.model.losses import OFFSET_LOSSES, closest_cos_error, decoded_grasp_labels, gpnet_loss, sample_step_targets
 from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
+from gpnet.model.proposals import Candidates, CompactCandidates
 
 METRIC_COLUMNS = (
     "epoch", "steps", "seconds", "skipped_views",
@@ -150,31 +151,36 @@ class TrainConfig(StageConfig):
 # ---------------------------------------------------------------------------- one view
 class GeometryCache:
     """Per-view cache of what depends only on a view's points: the prepared cloud ``(P, 3)``
-    float32 (m, world, before augmentation) and its :class:`BackbonePlan` (int16 indices),
-    keyed by ``(view index, cloud seed)``.  About 0.25 MB per view at the default sizes."""
+    float32 (m, world, before augmentation), its :class:`BackbonePlan` (int16 indices) and
+    its neighbour candidates (:class:`gpnet.model.proposals.CompactCandidates`, int16 CSR),
+    keyed by ``(view index, cloud seed)``; all three are unchanged by a yaw of the cloud.
+    Memory grows with the points per view (see the README's training figures)."""
 
     def __init__(self):
-        self.entries: dict[tuple[int, int], tuple[torch.Tensor, BackbonePlan]] = {}
+        self.entries: dict[tuple[int, int], tuple[torch.Tensor, BackbonePlan, CompactCandidates]] = {}
 
-    def get(self, model: GPNet, points: np.ndarray, key: tuple[int, int], cloud_seed: int) -> tuple[torch.Tensor, BackbonePlan]:
+    def get(self, model: GPNet, points: np.ndarray, key: tuple[int, int], cloud_seed: int
+            ) -> tuple[torch.Tensor, BackbonePlan, CompactCandidates]:
         if len(points) <= model.config.max_points:  # not subsampled: the seed does not matter
             key = (key[0], -1)
         hit = self.entries.get(key)
         if hit is None:
             x = prepare_cloud(points, model.config, seed=cloud_seed)
-            hit = self.entries[key] = (x, model.plan(x.to(next(model.parameters()).device)).compact())
+            on = x.to(next(model.parameters()).device)
+            hit = self.entries[key] = (x, model.plan(on).compact(), model.candidates(on).compact())
         return hit
 
 
 def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int,
                       cache: GeometryCache | None = None, key: tuple[int, int] | None = None, yaw: float = 0.0):
-    """The prepared cloud, the step's sampled targets and the backbone plan (None without
-    a cache) of one view, rotated by ``yaw`` (rad) about world Z first."""
+    """The prepared cloud, the step's sampled targets, and the backbone plan and neighbour
+    candidates (both None without a cache) of one view, rotated by ``yaw`` (rad) about world
+    Z first."""
     mc = model.config
-    plan = None
+    plan = candidates = None
     if cache is not None and (key is None or key[1] == -1 or len(view.points) <= mc.max_points):
         # (a fresh subsample of a large cloud, key (view, seed), is not worth keeping)
-        x, plan = cache.get(model, view.points, key if key is not None else (cloud_seed, -1), cloud_seed)
+        x, plan, candidates = cache.get(model, view.points, key if key is not None else (cloud_seed, -1), cloud_seed)
         plan = plan.to(device)
     else:
         x = prepare_cloud(view.points, mc, seed=cloud_seed)
@@ -185,6 +191,8 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
         x = torch.from_numpy((x.double().numpy() @ r.T).astype(np.float32))
         view = rotate_view(view, r)
     x = x.to(device)
+    if candidates is not None:  # the cached lists, distances measured in the (rotated) cloud
+        candidates = candidates.expand(x)
     anchors = model.anchors(x)
     if anchors.shape[0] == 0:
         raise InputError("no anchors inside the cloud's bounding box")
@@ -193,16 +201,17 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
     st = sample_step_targets(x, anchors, targets, rng, config.proposals_per_view, config.positive_fraction,
                              config.grasps_per_view, config.grasp_positive_fraction,
                              config.unlabelled_negative_fraction, mc.pair_radius, config.weight_repeats)
-    return x, st, plan
+    return x, st, plan, candidates
 
 
-def _step_loss(module, model: GPNet, x, st, config: TrainConfig, plan: BackbonePlan | None = None) -> tuple[dict, tuple]:
+def _step_loss(module, model: GPNet, x, st, config: TrainConfig, plan: BackbonePlan | None = None,
+               candidates: Candidates | None = None) -> tuple[dict, tuple]:
     """One view's forward pass (through ``module``: the model or its DDP wrapper) and loss
     terms; returns the terms and the network outputs (grasp logits of the GT grasps only)."""
     n_pos = int((st.prop_label > 0.5).sum())
     d = min(config.decoded_grasps_per_view, n_pos)
     anti, offsets, cos, grasp = module(x, st.prop_point, st.prop_anchor, st.grasp_point, st.grasp_centre,
-                                       st.grasp_cos, decoded=d, plan=plan)
+                                       st.grasp_cos, decoded=d, plan=plan, candidates=candidates)
     labels = None
     if d:
         labels = decoded_grasp_labels(st, offsets[:d], cos[:d], model.config.anchor_radius,
@@ -239,7 +248,7 @@ def evaluate_views(model: GPNet, source: Sequence, indices: Sequence[int], confi
         return _view_step_inputs(model, as_view(source[i]), config, rng, device, cloud_seed=i)
 
     with evaluating(model):
-        for _, (x, st, _plan) in validation_inputs(indices, seed, inputs):
+        for _, (x, st, _plan, _candidates) in validation_inputs(indices, seed, inputs):
             terms, (anti, offsets, cos, grasp) = _step_loss(model, model, x, st, config)
             pos = st.prop_label > 0.5
             centre_err = (model.config.anchor_radius * (offsets[pos] - st.prop_offset[pos])).norm(dim=-1)
@@ -363,8 +372,8 @@ class _Step:
                                  self.cache, (view, cloud_seed if config.fresh_subsample else -1), yaw)
 
     def loss(self, inputs, key: list[int]) -> dict[str, torch.Tensor]:
-        x, st, plan = inputs
-        return _step_loss(self.module, self.model, x, st, self.config, plan)[0]
+        x, st, plan, candidates = inputs
+        return _step_loss(self.module, self.model, x, st, self.config, plan, candidates)[0]
 
 
 def _validation(run: Run, config: TrainConfig, d: Dist) -> tuple[Callable[[], dict], Callable[[], dict]]:
