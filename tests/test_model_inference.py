@@ -77,7 +77,7 @@ def test_predict_from_depth_matches_points(tiny_checkpoint):
     np.testing.assert_allclose(pts[0, :2], [(u - cx) / fx * 0.3, -(v - cy) / fy * 0.3])
     k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]])
     np.testing.assert_allclose(points_from_depth(depth, k, pose), pts)
-    no_cone = ALL.replace(friction_cone_deg=0.0)
+    no_cone = ALL.replace(friction_cone_deg=0.0, axis_snap_deg=0.0)  # nothing that uses the normals
     a = predict(depth=depth, intrinsics=(fx, fy, cx, cy), camera_pose=pose, checkpoint=tiny_checkpoint, config=no_cone)
     b = predict(pts, checkpoint=tiny_checkpoint, config=no_cone)
     assert len(a) > 0
@@ -265,6 +265,46 @@ def test_friction_cone_tolerance_widens_the_apex_by_a_disc():
         PredictConfig(friction_cone_tolerance=-0.001)
 
 
+def test_snap_to_normal_turns_near_axes_onto_the_inward_normal(tiny_checkpoint, synthetic_points):
+    """A flat patch z = 0 seen from above (inward normal -Z): axes within the snap angle are
+    turned onto -Z keeping their length, the others stay; in predict the snapped grasps' axes
+    lie on the normals."""
+    from gpnet.model.inference import inward_normals, snap_to_normal
+
+    g = np.linspace(-0.01, 0.01, 21)
+    patch = torch.tensor(np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3))
+    idx = torch.tensor([220] * 4)
+    inward = inward_normals(patch, idx, camera_position=np.array([0.0, 0.0, 0.5]))
+    np.testing.assert_allclose(inward.numpy(), np.tile([0.0, 0.0, -1.0], (4, 1)), atol=1e-9)
+    t40, t50 = math.tan(math.radians(40.0)), math.tan(math.radians(50.0))
+    centres = torch.tensor([[0.02 * t40, 0.0, -0.02],   # 40° off: snapped to (0, 0, -0.02 / cos 40°)
+                            [0.0, 0.02 * t50, -0.02],   # 50° off: kept
+                            [0.0, 0.0, -0.03],          # on the normal: unchanged
+                            [0.01, 0.0, 0.01]])         # outward: kept
+    snapped = snap_to_normal(patch[idx], centres, inward, 45.0)
+    c40 = math.cos(math.radians(40.0))
+    np.testing.assert_allclose(snapped.numpy(), [[0.0, 0.0, -0.02 / c40], [0.0, 0.02 * t50, -0.02], [0.0, 0.0, -0.03],
+                                                 [0.01, 0.0, 0.01]], atol=1e-12)
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          friction_cone_deg=0.0, axis_snap_deg=0.0, max_proposals=2000)
+    plain = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
+    snap = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(axis_snap_deg=60.0))
+    assert len(snap) == len(plain) > 0   # widths are kept, so the same grasps pass the width limit
+    from gpnet.model.inference import load_model
+    from gpnet.model.network import prepare_cloud
+
+    x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double()
+    for grasps, expect_on_normal in ((snap, True), (plain, False)):
+        contact = torch.tensor(grasps.contacts[:, 0])
+        near = torch.cdist(contact, x).argmin(1)
+        n = inward_normals(x, near)
+        axis = torch.nn.functional.normalize(torch.tensor(grasps.centres) - contact, dim=-1)
+        on = (axis * n).sum(-1) > 1.0 - 1e-9
+        assert (on.float().mean() > 0.2) if expect_on_normal else (on.float().mean() < 0.05)
+    with pytest.raises(Exception, match="axis_snap_deg"):
+        PredictConfig(axis_snap_deg=90.0)
+
+
 def test_occlusion_check_keeps_only_grasps_the_view_could_check(tiny_checkpoint, synthetic_points):
     from gpnet.grasp.occlusion import occluded_fraction
     from gpnet.gripper import load_gripper
@@ -272,7 +312,7 @@ def test_occlusion_check_keeps_only_grasps_the_view_could_check(tiny_checkpoint,
     from gpnet.model.network import prepare_cloud
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
+                          friction_cone_deg=0.0, axis_snap_deg=0.0, max_occluded=1.0, max_proposals=1500)
     camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
     everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose, camera_position=camera)
     assert len(predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(max_occluded=0.2))) == len(everything), \
@@ -293,7 +333,7 @@ def test_occlusion_check_falls_back_to_discounted_scores_when_nothing_passes(tin
     import gpnet.grasp.occlusion as occlusion
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, max_occluded=1.0, max_proposals=1500)
+                          friction_cone_deg=0.0, axis_snap_deg=0.0, max_occluded=1.0, max_proposals=1500)
     everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     hidden = np.random.default_rng(0).uniform(0.3, 1.0, len(everything))     # every grasp over the limit
     monkeypatch.setattr(occlusion, "occluded_fraction", lambda grasps, *a, **k: np.stack([hidden] * 3, 1))

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 @pytest.fixture(scope="module")
 def prepared(prepared_bundled):
-    return prepared_bundled("box-s0-000")
+    return prepared_bundled("cylinder-s0-000")  # graspable by the 85 mm gripper (the s0 box is 17 cm wide)
 
 
 @pytest.fixture(scope="module")

@@ -171,6 +171,9 @@ def register(app: typer.Typer) -> None:
                                                       "friction cone's apex by a disc of this radius (m): the "
                                                       "contact is an observed point up to the label radius, "
                                                       f"{LabelConfig().contact_tolerance:g}, from the true one (0: off)."),
+        axis_snap: float = typer.Option(30.0, "--axis-snap", min=0.0, max=89.9, help="Turn a "
+                                        "closing axis this close (degrees) to the contact's inward normal onto it, "
+                                        "keeping the centre's distance from the contact (0: off)."),
         pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
                                           "(bin centres of cos) per decoded contact pair; the classifier ranks them (0: "
                                           "the regressed pitch only)."),
@@ -214,6 +217,7 @@ def register(app: typer.Typer) -> None:
             torch.set_num_threads(threads)
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
                                friction_cone_deg=friction_cone, friction_cone_tolerance=friction_cone_tolerance,
+                               axis_snap_deg=axis_snap,
                                score_threshold=score_threshold,
                                pitch_samples=pitch_samples, max_occluded=max_occluded)
         check_prediction_output(out)

@@ -20,7 +20,10 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    oriented by the view's camera when it is known (``camera_position``, a depth input) and
    away from the cloud's centroid otherwise, which is wrong on concave surfaces;
    ``friction_cone_tolerance`` widens the cone's apex by a disc, off by default: see
-   :func:`inside_friction_cone`;
+   :func:`inside_friction_cone`; before that check, ``axis_snap_deg`` (30°, the cone's angle,
+   so the same grasps pass) turns a closing axis that close to the contact's inward normal
+   onto it, keeping the centre's distance from the contact (:func:`snap_to_normal`: the
+   regressed direction is the network's least precise output);
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), optionally give each decoded
@@ -88,6 +91,7 @@ class PredictConfig(StageConfig):
     seed: int = 0                # cloud subsampling and proposal subset
     friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
     friction_cone_tolerance: float = 0.0  # m: lateral slack of the cone's apex (inside_friction_cone)
+    axis_snap_deg: float = 30.0  # 0: off; closing axes this close to the inward normal are turned onto it (snap_to_normal)
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
@@ -106,6 +110,7 @@ class PredictConfig(StageConfig):
                              max_grasps=self.max_grasps, approach_distance=self.approach_distance)
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
         require(0.0 <= self.friction_cone_deg <= 180.0, owner, "friction_cone_deg must be in [0, 180] (0: off)")
+        require(0.0 <= self.axis_snap_deg < 90.0, owner, "axis_snap_deg must be in [0, 90) (0: off)")
         require_non_negative(owner, friction_cone_tolerance=self.friction_cone_tolerance)
         require(isinstance(self.pitch_samples, int) and not isinstance(self.pitch_samples, bool)
                 and 0 <= self.pitch_samples <= 64, owner, "pitch_samples must be an integer in [0, 64]")
@@ -207,9 +212,42 @@ def decode_grasps(contacts, centres, cos, scores) -> Grasps:
                   scores=np.asarray(scores, dtype=np.float64))
 
 
+def inward_normals(points: torch.Tensor, contact_index: torch.Tensor, neighbours: int = 16,
+                   camera_position=None) -> torch.Tensor:
+    """``(Q, 3)`` unit inward normals (into the object) at the contacts ``points[contact_index]``
+    of a cloud ``points (P, 3)``: PCA normals of ``neighbours`` points, oriented by
+    :func:`gpnet.model.ops.estimate_normals` (towards ``camera_position (3,)`` when known, then
+    negated), each distinct contact estimated once."""
+    from gpnet.model.ops import estimate_normals
+
+    used, inverse = torch.unique(contact_index, return_inverse=True)
+    return -estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
+
+
+def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.Tensor,
+                   max_angle_deg: float) -> torch.Tensor:
+    """Centres ``(Q, 3)`` (m) with every closing axis ``contact → centre`` that is within
+    ``max_angle_deg`` of the contact's inward normal turned onto that normal, keeping the
+    centre's distance from the contact (``c' = p + n·|c − p|``: the half-width stays); the
+    others are returned unchanged.
+
+    Why: the regressed centre's direction is the network's least precise output, while for a
+    grasp through an observed contact the closing axis of a sound (antipodal) grasp lies near
+    the contact's normal, which the camera-oriented PCA estimates well.
+
+    Args:
+        contacts ``(Q, 3)`` and centres ``(Q, 3)`` (m, the cloud's frame); inward ``(Q, 3)``
+            unit inward normals at the contacts (:func:`inward_normals`).
+    """
+    offset = centres - contacts
+    length = offset.norm(dim=-1)
+    near = (offset * inward).sum(-1) > length * math.cos(math.radians(max_angle_deg))
+    return torch.where(near[:, None], contacts + inward * length[:, None], centres)
+
+
 def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
                          half_angle_deg: float, neighbours: int = 16, camera_position=None,
-                         tolerance: float = 0.0) -> torch.Tensor:
+                         tolerance: float = 0.0, inward: torch.Tensor | None = None) -> torch.Tensor:
     """``(Q,)`` bool: the closing axis from contact ``points[contact_index]`` to ``centres (Q, 3)``
     is within ``half_angle_deg`` of the inward surface normal at the contact (PCA normal of
     the cloud ``points (P, 3)``, oriented towards ``camera_position (3,)`` (m, the points'
@@ -222,11 +260,10 @@ def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, cent
     the axis from *some* point within ``tolerance`` of the contact, across the normal, is inside
     the cone. The network's contact is an observed point up to the label radius from the
     true one, which on a thin wall (centre a few mm deep) tilts ``p -> c`` far out of any cone
-    while the grasp itself is sound. Cones of 90° or more ignore the tolerance."""
-    from gpnet.model.ops import estimate_normals
-
-    used, inverse = torch.unique(contact_index, return_inverse=True)
-    inward = -estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
+    while the grasp itself is sound. Cones of 90° or more ignore the tolerance.
+    ``inward``: the contacts' :func:`inward_normals` when already known."""
+    if inward is None:
+        inward = inward_normals(points, contact_index, neighbours, camera_position)
     offset = centres - points[contact_index]
     depth = (offset * inward).sum(-1)
     inside = depth > offset.norm(dim=-1) * math.cos(math.radians(half_angle_deg))
@@ -275,11 +312,15 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     pi, centre, cos = pi[keep], model.decode_centres(anchors[ai[keep]], offsets[keep]), cos[keep]
     timings["num_antipodal"] = int(pi.shape[0])
     p = x[pi]
+    inward = None
+    if config.axis_snap_deg > 0 and pi.shape[0]:
+        inward = inward_normals(x, pi, camera_position=camera_position)
+        centre = snap_to_normal(p, centre, inward, config.axis_snap_deg)
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
         ok &= inside_friction_cone(x, pi, centre, config.friction_cone_deg, camera_position=camera_position,
-                                   tolerance=config.friction_cone_tolerance)
+                                   tolerance=config.friction_cone_tolerance, inward=inward)
     pi, centre, cos, p = pi[ok], centre[ok], cos[ok], p[ok]
     timings["num_in_friction_cone"] = int(pi.shape[0])
     if config.pitch_samples:
