@@ -12,13 +12,15 @@ fills the cache):
   rows per step when a view has few annotated grasps);
 * ``cached + yaw`` — with yaw augmentation (the cache stays valid under it);
 * ``cached + repeats, half rows`` — weight repeats and half the sampled rows per step (2,000
-  proposals and 1,000 annotated grasps instead of 4,000 and 2,000).
+  proposals and 1,000 annotated grasps instead of 4,000 and 2,000);
+* ``dense recipe (+ yaw)`` — that plus yaw augmentation: what ``scripts/dense/train_checkpoint.py``
+  trains with.
 
 Model and loss settings are the shipped checkpoint's recipe (compact model, 256 decoded
 grasps, angle weight 1).  With ``--threads 1`` (default) the wall time estimates one core;
 the process CPU time is printed too (what the figure would be on an idle machine).
 
-    python benchmarks/train.py --data DATASET [--steps 40] [--threads 1]
+    python benchmarks/train.py --data DATASET [--steps 40] [--threads 1] [--rounds 3]
     python benchmarks/train.py               # synthetic views (no dataset needed)
 """
 
@@ -57,6 +59,7 @@ def main() -> None:
     parser.add_argument("--data", default="synthetic:10:4", help="a gpnet dataset (its train split) or another --data spec")
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved timing rounds (the median is printed)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     source = open_source(args.data)
@@ -65,6 +68,7 @@ def main() -> None:
     torch.manual_seed(0)
     model = GPNet(GPNetConfig.compact())
     base = TrainConfig(decoded_grasps_per_view=256, angle_weight=1.0)
+    half = base.replace(weight_repeats=True, proposals_per_view=2000, grasps_per_view=1000)
     from gpnet.model import backbone, proposals
 
     settings = [
@@ -72,15 +76,15 @@ def main() -> None:
         ("cached", base, GeometryCache(), False, False),
         ("cached + weight_repeats", base.replace(weight_repeats=True), GeometryCache(), False, False),
         ("cached + yaw", base.replace(yaw_augmentation=True), GeometryCache(), True, False),
-        ("cached + repeats, half rows", base.replace(weight_repeats=True, proposals_per_view=2000, grasps_per_view=1000),
-         GeometryCache(), False, False),
+        ("cached + repeats, half rows", half, GeometryCache(), False, False),
+        ("dense recipe (+ yaw)", half.replace(yaw_augmentation=True), GeometryCache(), True, False),
     ]
     print(f"{len(views)} views of {args.data}, points per view: median "
-          f"{int(np.median([len(v.points) for v in views]))}; {args.threads} thread(s)")
-    print(f"{'setting':28s} {'s/step':>8s} {'CPU s/step':>11s} {'views/s/core':>13s} {'vs before':>10s}")
-    first = None
+          f"{int(np.median([len(v.points) for v in views]))}; {args.threads} thread(s); "
+          f"median of {args.rounds} interleaved rounds")
     relus = [m for m in model.modules() if isinstance(m, torch.nn.ReLU)]
-    for name, config, cache, yaw, dense in settings:
+
+    def run(config, cache, yaw, dense, steps):
         for m in relus:
             m.inplace = dense
         candidates = proposals.point_candidates_dense if dense else proposals.point_candidates
@@ -88,11 +92,20 @@ def main() -> None:
         with mock.patch.object(proposals, "point_candidates", candidates), \
                 mock.patch("gpnet.model.network.point_candidates", candidates), \
                 mock.patch("gpnet.model.backbone.group_max", pool):
-            _time(model, views[:3] if cache is None else views, config, cache, yaw)  # warm-up (fills the cache)
-            wall, cpu = _time(model, views, config, cache, yaw)
+            return _time(model, steps, config, cache, yaw)
+
+    for _, config, cache, yaw, dense in settings:   # warm-up (fills the caches)
+        run(config, cache, yaw, dense, views[:3] if cache is None else views)
+    times = {name: [] for name, *_ in settings}
+    for _ in range(args.rounds):  # interleaved, so that a busy spell of the machine hits every setting
+        for name, config, cache, yaw, dense in settings:
+            times[name].append(run(config, cache, yaw, dense, views))
+    print(f"{'setting':28s} {'s/step':>8s} {'CPU s/step':>11s} {'views/s/core':>13s} {'vs before':>10s}")
+    first = None
+    for name, *_ in settings:
+        wall, cpu = np.median(np.asarray(times[name]), axis=0)
         first = first or cpu
         print(f"{name:28s} {wall:8.3f} {cpu:11.3f} {1.0 / cpu:13.2f} {first / cpu:9.2f}x")
-
 
 if __name__ == "__main__":
     main()

@@ -17,5 +17,5 @@ python "$here/../dense/generate_config.py" "$WORK/generate.json"
 gpnet generate --objects "$WORK/sources" --out "$WORK/data" --config "$WORK/generate.json" --jobs 2
 OMP_NUM_THREADS=1 python "$here/../dense/train_checkpoint.py" "$WORK/data" "$WORK/run" --epochs 1 --lr 3e-4 \
   --init "$INIT" --set yaw_augmentation=true --set lr_schedule=cosine --set offset_loss=original \
-  --set weight_repeats=true
+  --set weight_repeats=true --set proposals_per_view=4000 --set grasps_per_view=2000  # the rows it was trained with
 echo "checkpoint: $WORK/run/checkpoints/best.pt"

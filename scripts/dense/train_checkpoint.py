@@ -41,7 +41,10 @@ def main():
             overrides[key] = json.loads(value)
         except json.JSONDecodeError:
             overrides[key] = value
+    # half the original's rows per step (2,000 proposals, 1,000 annotated grasps): the same
+    # held-out success in the A/B of sittings M1/M2 (README), for less CPU per step
     config = TrainConfig(epochs=args.epochs, lr=args.lr, angle_weight=1.0, decoded_grasps_per_view=256,
+                         proposals_per_view=2000, grasps_per_view=1000,
                          max_val_views=200, inference_val_views=60, checkpoint_every=1, seed=0).replace(**overrides)
     source = GraspViewDataset(args.data, split="train")
     if args.also:

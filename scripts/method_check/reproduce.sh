@@ -17,7 +17,7 @@ gpnet generate --objects "$WORK/sources" --out "$WORK/data" --config "$WORK/gene
   || [ -f "$WORK/data/manifest.json" ]  # exit 1 after naming refused meshes; the rest were written
 OMP_NUM_THREADS=1 python "$here/../dense/train_checkpoint.py" "$WORK/data" "$WORK/run" --epochs "$EPOCHS" --lr 3e-4 \
   --set yaw_augmentation=true --set lr_schedule=cosine --set offset_loss=original --set weight_repeats=true \
-  ${RESUME:+--resume}
+  --set proposals_per_view=4000 --set grasps_per_view=2000 ${RESUME:+--resume}  # the rows of the README's run
 last=$(ls "$WORK"/run/checkpoints/epoch_*.pt | sort | tail -1)  # the annealed end of the schedule
 python "$here/../dense/heldout_eval.py" "$WORK/eval" --bundled 0 --urdfs 0 --sources "$WORK/heldout" --scale-policy none \
   --planner "gpnet:$last" --planner gpnet --planner antipodal

@@ -60,6 +60,16 @@ class BackbonePlan:
                             tuple(w.to(device) for w in self.interp_weight))
 
 
+class ReLU(nn.ReLU):
+    """ReLU in place when no gradient is recorded, out of place otherwise: in training, an
+    in-place ReLU on the view ``nn.Linear`` returns for 3-D input makes backward copy the whole
+    tensor (CopySlices); in inference in place saves the allocation. ``inplace=True``: always
+    in place (``nn.ReLU``'s own behaviour)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.relu_(x) if self.inplace or not torch.is_grad_enabled() else torch.relu(x)
+
+
 def shared_mlp(widths: Sequence[int], norm: str = "none", last_activation: bool = True) -> nn.Sequential:
     """Linear layers over the last axis (a 1×1 convolution in channel-last layout).
 
@@ -73,7 +83,7 @@ def shared_mlp(widths: Sequence[int], norm: str = "none", last_activation: bool 
         if last_activation or i < len(widths) - 2:
             if norm == "layer":
                 layers.append(nn.LayerNorm(b))
-            layers.append(nn.ReLU())  # not in place: on the view nn.Linear returns for 3-D input, backward would copy it
+            layers.append(ReLU())
     return nn.Sequential(*layers)
 
 
