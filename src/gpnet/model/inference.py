@@ -11,7 +11,9 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
 1. ``backbone``: per-point features.
 2. ``proposals``: every (point, anchor) pair closer than 0.075 m (a seeded random subset of
    ``max_proposals`` = 10,000 when there are more), antipodal score, regressed centre and cos θ.
-3. ``scoring``: keep antipodal > 0.5, decode the grasp (contact ``p``, centre ``c``: the
+3. ``scoring``: keep antipodal > ``antipodal_threshold`` (0.2; the original 0.5 was chosen
+   before axis snapping: with snapped axes the extra proposals it admits rank well, see the
+   README's A/B), decode the grasp (contact ``p``, centre ``c``: the
    other contact is ``2c − p``; pitch ``arccos(cos θ)`` about the axis from ``p`` to ``c``,
    :func:`decode_grasps`), drop widths >= ``max_width`` (default: the ``gripper``'s
    ``max_opening``), drop grasps whose closing axis
@@ -80,7 +82,7 @@ from gpnet.model.proposals import proposal_pairs
 class PredictConfig(StageConfig):
     """Inference thresholds (method §3 defaults); lengths in metres, angle in degrees."""
 
-    antipodal_threshold: float = 0.5
+    antipodal_threshold: float = 0.2  # the original's 0.5: see the module docstring
     score_threshold: float = 0.2  # the original's 0.5 assumes a classifier trained on annotated grasps only
     max_width: float | None = None  # None: the gripper's max_opening
     max_proposals: int = 10000
