@@ -7,6 +7,9 @@
 #     for this sitting: the 140 bundled objects of seed 1 and random_urdfs 000-043 (184 objects;
 #     the seed-0 bundled set of `gpnet demo` and random_urdfs 900-999 are held out), 2 scenes x
 #     16 views, 375 pairs x 4 pitches per scene, MuJoCo engine.
+# The checkpoint was trained with the code of commit 2c27efb; later code rounds a few training
+# ops differently (the backbone's group max and ReLUs, candidate distances), so it reproduces the
+# same recipe but not the same bits.
 set -euo pipefail
 WORK=${1:-gpnet-checkpoint-work}
 INIT=${INIT:?set INIT to the previous checkpoint (step 1)}
