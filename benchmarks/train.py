@@ -107,5 +107,6 @@ def main() -> None:
         first = first or cpu
         print(f"{name:28s} {wall:8.3f} {cpu:11.3f} {1.0 / cpu:13.2f} {first / cpu:9.2f}x")
 
+
 if __name__ == "__main__":
     main()

@@ -243,8 +243,13 @@ def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.
     """
     offset = centres - contacts
     length = offset.norm(dim=-1)
-    near = (offset * inward).sum(-1) > length * math.cos(math.radians(max_angle_deg))
+    near = _within_angle(offset, inward, max_angle_deg)
     return torch.where(near[:, None], contacts + inward * length[:, None], centres)
+
+
+def _within_angle(offset: torch.Tensor, inward: torch.Tensor, angle_deg: float) -> torch.Tensor:
+    """``(Q,)`` bool: the axes ``offset (Q, 3)`` lie within ``angle_deg`` of the unit ``inward (Q, 3)``."""
+    return (offset * inward).sum(-1) > offset.norm(dim=-1) * math.cos(math.radians(angle_deg))
 
 
 def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
@@ -267,9 +272,9 @@ def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, cent
     if inward is None:
         inward = inward_normals(points, contact_index, neighbours, camera_position)
     offset = centres - points[contact_index]
-    depth = (offset * inward).sum(-1)
-    inside = depth > offset.norm(dim=-1) * math.cos(math.radians(half_angle_deg))
+    inside = _within_angle(offset, inward, half_angle_deg)
     if tolerance > 0 and half_angle_deg < 90.0:
+        depth = (offset * inward).sum(-1)
         lateral = (offset - depth[:, None] * inward).norm(dim=-1)
         inside |= (depth > 0) & (lateral <= math.tan(math.radians(half_angle_deg)) * depth + tolerance)
     return inside
