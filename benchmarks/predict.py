@@ -26,7 +26,7 @@ occlusion checks, NMS), the shipped checkpoint already loaded, on one rendered 3
 of each of the seven bundled categories (seed 0, the demo's held-out set): median seconds
 per view over ``--repeats`` runs after a warm-up, and the grasps it returns.
 
-    python benchmarks/predict.py [--config default|compact|tiny] [--points 3000] [--threads 1] [--device cuda]
+    python benchmarks/predict.py [--config default|compact|tiny] [--points 3000] [--threads 1] [--device cuda] [--set FIELD=JSON]
                                  [--no-end-to-end]
 """
 
@@ -50,6 +50,8 @@ def main() -> None:
                     help="torch threads (default 1; 0: torch's default. On a 2-core machine shared with other "
                          "jobs two threads were 3-4x slower than one)")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
+                    help="end to end: a PredictConfig override (e.g. pitch_samples=0)")
     ap.add_argument("--end-to-end", action=argparse.BooleanOptionalAction, default=True,
                     help="also time gpnet.predict end to end with the shipped checkpoint")
     args = ap.parse_args()
@@ -94,43 +96,50 @@ def main() -> None:
     if args.device.startswith("cuda"):
         print(f"peak CUDA memory allocated {torch.cuda.max_memory_allocated() / 2 ** 30:.2f} GB")
     if args.end_to_end:
-        end_to_end(args.repeats, args.device)
+        end_to_end(args.repeats, args.device, args.set)
 
 
-def end_to_end(repeats: int, device: str) -> None:
-    """Median seconds of ``gpnet.predict`` with its defaults on one view per bundled category."""
+def end_to_end(repeats: int, device: str, overrides=()) -> None:
+    """Median seconds (wall and process CPU) of ``gpnet.predict`` with its defaults, plus
+    ``overrides`` (``FIELD=JSON`` strings), on one view per bundled category."""
+    import json
     import tempfile
     import warnings
     from pathlib import Path
 
-    from gpnet.model.inference import load_model, predict
+    from gpnet.model.inference import PredictConfig, load_model, predict
     from gpnet.objects import prepare_object
     from gpnet.objects.bundled import bundled_objects
     from gpnet.objects.normalise import NormalisationWarning
     from gpnet.render import ViewConfig
     from gpnet.render.run import render_view_cloud
 
+    config = PredictConfig().replace(**{k: json.loads(v) for k, v in (o.split("=", 1) for o in overrides)})
     model = load_model(None, device)
     work = Path(tempfile.mkdtemp(prefix="gpnet-predict-bench-"))
     sources = bundled_objects(work / "sources", count=7, seed=0)
-    print(f"\nend to end: gpnet.predict, default filters and NMS, shipped checkpoint loaded, "
-          f"torch threads {torch.get_num_threads()}")
-    medians = []
+    print(f"\nend to end: gpnet.predict, default filters and NMS{' + ' + ', '.join(overrides) if overrides else ''}, "
+          f"shipped checkpoint loaded, torch threads {torch.get_num_threads()}")
+    medians, cpu_medians = [], []
     for mesh in sorted(sources.glob("*.obj")):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NormalisationWarning)
             prepared = prepare_object(mesh, work / "prepared", object_id=mesh.stem)
         observed = render_view_cloud(prepared, 0, 0, ViewConfig(width=320, height=240))
         camera = observed.view.camera.position
-        seconds = []
+        seconds, cpu = [], []
         for i in range(repeats + 1):
-            start = time.perf_counter()
-            grasps = predict(observed.points, model=model, camera_position=camera, device=device)
+            start, cpu_start = time.perf_counter(), time.process_time()
+            grasps = predict(observed.points, model=model, config=config, camera_position=camera, device=device)
             if i:
                 seconds.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - cpu_start)
         medians.append(statistics.median(seconds))
-        print(f"  {mesh.stem:14s} {len(observed.points):5d} points  {medians[-1]:.3f} s  {len(grasps):3d} grasps")
-    print(f"median over views {statistics.median(medians):.3f} s, max {max(medians):.3f} s (target <= 0.5 s on one thread)")
+        cpu_medians.append(statistics.median(cpu))
+        print(f"  {mesh.stem:14s} {len(observed.points):5d} points  {medians[-1]:.3f} s ({cpu_medians[-1]:.3f} CPU s)  "
+              f"{len(grasps):3d} grasps")
+    print(f"median over views {statistics.median(medians):.3f} s, max {max(medians):.3f} s; CPU "
+          f"{statistics.median(cpu_medians):.3f} s, max {max(cpu_medians):.3f} s (target <= 0.5 s on one thread)")
 
 
 if __name__ == "__main__":

@@ -387,14 +387,41 @@ def test_pitch_samples_score_every_pitch_of_each_decoded_pair(tiny_checkpoint, s
 
 def test_stage_counts_follow_the_grasps_through_the_pipeline(tiny_checkpoint, synthetic_points):
     """``timings["num_*"]``: each stage keeps at most what the one before kept, and the last
-    count is the number of grasps returned (no ``max_grasps`` cut)."""
+    count is the number of grasps returned (no ``max_grasps`` cut); the pitch samples
+    multiply the pairs inside the friction cone into the grasps scored."""
     config = PredictConfig(antipodal_threshold=0.3, score_threshold=0.0, friction_cone_deg=60.0, max_proposals=3000)
+    assert config.pitch_samples == 2
     camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
     timings = {}
     grasps = predict(synthetic_points, checkpoint=tiny_checkpoint, config=config, camera_position=camera, timings=timings)
-    stages = ["num_proposals", "num_antipodal", "num_in_friction_cone", "num_above_threshold", "num_collision_free",
-              "num_unoccluded", "num_after_nms"]
+    stages = ["num_proposals", "num_antipodal", "num_in_friction_cone", "num_scored", "num_above_threshold",
+              "num_collision_free", "num_unoccluded", "num_after_nms"]
     counts = [timings[k] for k in stages]
     assert counts[1] > 0 and counts[-1] == len(grasps) > 0, counts
-    assert all(a >= b for a, b in zip(counts, counts[1:])), counts
+    assert counts[3] == 3 * counts[2], counts       # the regressed pitch and two more per pair
+    for chain in (counts[:3], counts[3:]):
+        assert all(a >= b for a, b in zip(chain, chain[1:])), counts
     assert counts[2] < counts[1]                    # the friction cone acted on this cloud
+
+
+def test_filter_grasps_is_the_pipeline_after_scoring(tiny_checkpoint, synthetic_points):
+    """Scored grasps with every post-scoring check off, then :func:`filter_grasps` with the
+    checks on, are exactly what ``predict`` returns with the checks on."""
+    from gpnet.model.inference import filter_grasps, load_model
+    from gpnet.model.network import prepare_cloud
+
+    checks = PredictConfig(antipodal_threshold=0.3, score_threshold=0.0, friction_cone_deg=60.0, max_proposals=3000)
+    unchecked = checks.replace(collision_check=False, max_occluded=1.0, nms=False)
+    camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
+    scored = predict(synthetic_points, checkpoint=tiny_checkpoint, config=unchecked, camera_position=camera)
+    full, t_full = {}, {}
+    expected = predict(synthetic_points, checkpoint=tiny_checkpoint, config=checks, camera_position=camera, timings=t_full)
+    cloud = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double().numpy()
+    kept = filter_grasps(scored, cloud, checks, camera_position=camera, timings=full)
+    assert 0 < len(kept) < t_full["num_unoccluded"] < len(scored)      # the checks and NMS acted here
+    np.testing.assert_array_equal(kept.centres, expected.centres)
+    np.testing.assert_array_equal(kept.rotations, expected.rotations)
+    for key in ("num_collision_free", "num_unoccluded", "num_after_nms"):
+        assert full[key] == t_full[key]
+    assert len(filter_grasps(scored, cloud, unchecked, camera_position=camera)) == len(scored)
+    assert len(filter_grasps(scored[:0], cloud, checks, camera_position=camera)) == 0

@@ -174,7 +174,7 @@ def register(app: typer.Typer) -> None:
         axis_snap: float = typer.Option(30.0, "--axis-snap", min=0.0, max=89.9, help="Turn a "
                                         "closing axis this close (degrees) to the contact's inward normal onto it, "
                                         "keeping the centre's distance from the contact (0: off)."),
-        pitch_samples: int = typer.Option(0, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
+        pitch_samples: int = typer.Option(2, "--pitch-samples", min=0, max=64, help="Also score this many pitches "
                                           "(bin centres of cos) per decoded contact pair; the classifier ranks them (0: "
                                           "the regressed pitch only)."),
         max_occluded: float = typer.Option(0.2, "--max-occluded", min=0.0, max=1.0, help="Drop grasps with more "

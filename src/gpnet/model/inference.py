@@ -28,11 +28,11 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    regressed direction is the network's least precise output);
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
-   distribution the grasp classifier was trained on), optionally give each decoded
-   (contact, centre) pair ``pitch_samples`` more pitches besides the regressed one (the
-   centres of equal bins of cos θ over [−1, 1]; the classifier then chooses among them and
-   NMS keeps more, differently approached grasps; with the shipped checkpoint they succeed
-   less often in simulation, so the default is 0),
+   distribution the grasp classifier was trained on), give each decoded (contact, centre)
+   pair ``pitch_samples`` (2) more pitches besides the regressed one (the centres of equal
+   bins of cos θ over [−1, 1]: 60° and 120° for 2; the classifier then chooses among them
+   and NMS keeps more, differently approached grasps; 0: the regressed pitch only, see the
+   README's A/B),
    score every grasp with the grasp classifier, keep score >= ``score_threshold``, sort by
    score.  The original keeps >= 0.5; the
    shipped checkpoint's classifier also learnt from the network's own decoded grasps,
@@ -98,7 +98,7 @@ class PredictConfig(StageConfig):
     approach_distance: float = 0.05
     table_clearance: float = 0.0
     gripper: str = DEFAULT_GRIPPER  # a bundled gripper name or a gripper folder
-    pitch_samples: int = 0       # 0: the regressed pitch only; K: also K pitches, bin centres of cos θ ∈ [−1, 1]
+    pitch_samples: int = 2       # 0: the regressed pitch only; K: also K pitches, bin centres of cos θ ∈ [−1, 1]
     max_occluded: float = 0.2    # 1: off; drop grasps with more of a box than this in the view's shadow
 
     def validate(self) -> None:
@@ -345,9 +345,31 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     t3 = time.perf_counter()
     timings["num_scored"] = int(pi.shape[0])
     timings["num_above_threshold"] = len(grasps)
-    occlusion = config.max_occluded < 1.0 and camera_position is not None
-    if (config.collision_check or occlusion) and len(grasps):
-        cloud = x.double().cpu().numpy()
+    grasps = filter_grasps(grasps, x.double().cpu().numpy(), config, gripper, camera_position, timings)
+    if config.max_grasps:
+        grasps = grasps[:config.max_grasps]
+    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2)
+    return grasps
+
+
+def filter_grasps(grasps: Grasps, cloud: np.ndarray, config: PredictConfig | None = None, gripper=None,
+                  camera_position=None, timings: dict | None = None) -> Grasps:
+    """The checks after scoring, in inference's order: collision with the observed cloud
+    (``collision_check``), the view's shadow (``max_occluded``, when ``camera_position`` is
+    known) and NMS; ``grasps`` best first, the survivors best first.
+
+    Args:
+        grasps: scored grasps (m, the cloud's frame).
+        cloud: ``(P, 3)`` float64 observed points (m, the same frame).
+        config: :class:`PredictConfig` (its collision, occlusion and NMS fields).
+        gripper: a gripper spec or name (default: ``config.gripper``).
+        camera_position: ``(3,)`` camera position (m), or None (no occlusion check).
+        timings: filled with the counts after each check and their seconds when given.
+    """
+    config = config or PredictConfig()
+    gripper = as_gripper(config.gripper if gripper is None else gripper)
+    timings = {} if timings is None else timings
+    t0 = time.perf_counter()
     if config.collision_check and len(grasps):
         from gpnet.grasp.collision import collision_free
 
@@ -355,8 +377,8 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
                               table_clearance=config.table_clearance)
         grasps = grasps[np.nonzero(free)[0]]
     timings["num_collision_free"] = len(grasps)
-    t35 = time.perf_counter()
-    if occlusion and len(grasps):
+    t1 = time.perf_counter()
+    if config.max_occluded < 1.0 and camera_position is not None and len(grasps):
         from gpnet.grasp.occlusion import occluded_fraction
 
         hidden = occluded_fraction(grasps, gripper, cloud, camera_position).max(axis=1)         # (N,)
@@ -367,15 +389,11 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
         else:  # nothing the view could check: the best guesses, discounted by how hidden they are
             grasps = grasps.replace(scores=grasps.scores * (1.0 - hidden)).sorted_by_score()
         timings["num_unoccluded"] = len(grasps)
-    t36 = time.perf_counter()
+    t2 = time.perf_counter()
     if config.nms and len(grasps):
         grasps = grasps[nms(grasps, config.nms_distance, math.radians(config.nms_angle_deg))]
     timings["num_after_nms"] = len(grasps)
-    if config.max_grasps:
-        grasps = grasps[:config.max_grasps]
-    t4 = time.perf_counter()
-    timings.update(backbone=t1 - t0, proposals=t2 - t1, scoring=t3 - t2, collision=t35 - t3, occlusion=t36 - t35,
-                   nms=t4 - t36)
+    timings.update(collision=t1 - t0, occlusion=t2 - t1, nms=time.perf_counter() - t2)
     return grasps
 
 
