@@ -4,8 +4,9 @@ per-view geometry cache, on the same views.
 Settings, each timed over the same ``--steps`` views (after one warm-up pass that also
 fills the cache):
 
-* ``before``  — no geometry cache, point candidates from dense distances, in-place ReLUs and
-  ``amax`` group pooling (the training step as it was when #14 was filed);
+* ``before``  — no geometry cache, point candidates from dense distances, in-place ReLUs,
+  ``amax`` group pooling and the per-tensor Adam loop (the training step as it was when #14
+  was filed); every other setting uses the training loop's fused Adam;
 * ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices and the
   neighbour candidates from the cache (k-d tree candidates on a miss);
 * ``cached + weight_repeats`` — also weighting instead of repeating scarce examples (fewer
@@ -34,12 +35,14 @@ import numpy as np
 import torch
 
 from gpnet.model.batch import as_view, open_source
+from gpnet.model.loop import make_optimizer
 from gpnet.model.network import GPNet, GPNetConfig
 from gpnet.model.train import GeometryCache, TrainConfig, _step_loss, _view_step_inputs
 
 
-def _time(model, views, config, cache, yaw: bool) -> tuple[float, float]:
-    opt = torch.optim.Adam(model.parameters(), lr=1e-5)
+def _time(model, views, config, cache, yaw: bool, fused: bool) -> tuple[float, float]:
+    # the training loop's optimiser (fused Adam), or the per-tensor Adam of filing time
+    opt = make_optimizer(model, 1e-5, 0.0) if fused else torch.optim.Adam(model.parameters(), lr=1e-5)
     wall = cpu = 0.0
     for i, v in enumerate(views):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -92,7 +95,7 @@ def main() -> None:
         with mock.patch.object(proposals, "point_candidates", candidates), \
                 mock.patch("gpnet.model.network.point_candidates", candidates), \
                 mock.patch("gpnet.model.backbone.group_max", pool):
-            return _time(model, steps, config, cache, yaw)
+            return _time(model, steps, config, cache, yaw, fused=not dense)
 
     for _, config, cache, yaw, dense in settings:   # warm-up (fills the caches)
         run(config, cache, yaw, dense, views[:3] if cache is None else views)

@@ -282,3 +282,29 @@ def test_concat_views_joins_sources_and_skips_repeated_objects():
     assert len(ConcatViews([a, b], skip_repeated_objects=False)) == len(ids_a) + len(ids_b)
     with pytest.raises(ConfigError):
         ConcatViews([])
+
+
+
+def test_make_optimizer_is_fused_adam_with_the_per_tensor_update():
+    """The training loop's fused Adam follows the per-tensor Adam loop of method §3 (to
+    float32 rounding) over several steps with weight decay and a changing learning rate."""
+    import copy
+
+    from gpnet.model.loop import make_optimizer, optimizer_step
+    from gpnet.model.network import GPNet, GPNetConfig
+
+    torch.manual_seed(0)
+    a = GPNet(GPNetConfig.compact())
+    b, start = copy.deepcopy(a), copy.deepcopy(a)
+    fused = make_optimizer(a, 1e-3, 1e-4)
+    plain = torch.optim.Adam(b.parameters(), lr=1e-3, weight_decay=1e-4, foreach=False)
+    assert fused.defaults["fused"] and not plain.defaults["fused"]
+    x = torch.rand(2000, 3) * 0.1
+    for lr in (1e-3, 5e-4, 2e-4):
+        for model, opt in ((a, fused), (b, plain)):
+            optimizer_step(opt, model.point_features(x).square().mean(), lr)
+    moved = 0
+    for (name, pa), pb, p0 in zip(a.named_parameters(), b.parameters(), start.parameters()):
+        torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6, msg=name)
+        moved += int(not torch.equal(pa, p0))
+    assert moved > 10     # the steps changed the backbone's weights: the comparison is not vacuous

@@ -54,6 +54,15 @@ LR_SCHEDULES = ("constant", "cosine")
 
 
 # ---------------------------------------------------------------------------- optimisation
+def make_optimizer(model: torch.nn.Module, lr: float, weight_decay: float) -> torch.optim.Adam:
+    """Adam (method §3) over ``model``'s parameters, fused into one kernel where PyTorch has
+    one for their device (CPU, CUDA): the same update as the per-tensor loop (to rounding),
+    several times faster per step on the small compact model."""
+    params = list(model.parameters())
+    fused = bool(params) and all(p.device.type in ("cpu", "cuda") and p.dtype.is_floating_point for p in params)
+    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=fused or None)
+
+
 def optimizer_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, lr: float) -> float:
     """Backpropagate ``loss`` and take one optimiser step at learning rate ``lr``; returns ``lr``."""
     optimizer.zero_grad(set_to_none=True)
@@ -370,7 +379,7 @@ def set_up_run(data, out: Path, config, *, model_cls, make_model: Callable[[Any]
     if weights is not None:
         model.load_state_dict(weights)
     model = model.to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    optimizer = make_optimizer(model, config.lr, config.weight_decay)
     state = RunState.resume(out / "checkpoints" / "last.pt", model, optimizer, kind) if saved is not None else RunState()
     return Run(out, description, source, split, model_config, init_record, model, optimizer, state)
 
@@ -547,6 +556,6 @@ def run_epochs(run: Run, config, step: ViewStep, columns: Sequence[str], *,
 
 
 __all__ = ["Dist", "LR_SCHEDULES", "Run", "RunExistsError", "RunState", "Split", "ViewStep", "check_resume",
-           "data_description", "evaluating", "init_distributed", "learning_rate", "optimizer_step", "progress_bar", "run_epochs",
+           "data_description", "evaluating", "init_distributed", "learning_rate", "make_optimizer", "optimizer_step", "progress_bar", "run_epochs",
            "set_up_run", "split_objects", "split_views", "validation_inputs", "versions",
            "write_metrics_csv"]
