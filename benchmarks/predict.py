@@ -67,9 +67,11 @@ def main() -> None:
     model = GPNet(config).to(args.device).eval()
     view = synthetic_view(2, num_points=args.points, shape="box")
     x = prepare_cloud(view["points"], config)
-    # every proposal is scored: no threshold, no friction-cone, collision or NMS filter
+    # every proposal is scored: no threshold, no friction-cone, collision or NMS filter, and
+    # one pitch per proposal (the paper's 10k grasps per object)
     everything = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, max_width=10.0, nms=False,
-                               collision_check=False, friction_cone_deg=0.0, max_proposals=args.proposals)
+                               collision_check=False, friction_cone_deg=0.0, max_proposals=args.proposals,
+                               pitch_samples=0)
     if args.device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
     runs = []

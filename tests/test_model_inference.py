@@ -425,3 +425,42 @@ def test_filter_grasps_is_the_pipeline_after_scoring(tiny_checkpoint, synthetic_
         assert full[key] == t_full[key]
     assert len(filter_grasps(scored, cloud, unchecked, camera_position=camera)) == len(scored)
     assert len(filter_grasps(scored[:0], cloud, checks, camera_position=camera)) == 0
+
+
+@pytest.mark.parametrize("case", ["network", "random", "fallback", "no_camera"])
+def test_lazy_checks_keep_what_checking_everything_keeps(tiny_checkpoint, synthetic_points, case, monkeypatch):
+    """With NMS on, :func:`filter_grasps` skips the checks of grasps a kept one suppresses;
+    it returns exactly what every check on every grasp and then NMS returns, and checks fewer."""
+    from scipy.spatial.transform import Rotation
+
+    import gpnet.model.inference as inference
+    from gpnet.model.network import prepare_cloud
+
+    config = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, friction_cone_deg=0.0, max_proposals=3000)
+    camera = np.asarray(synthetic_points, np.float64).mean(0) + [0.4, 0.1, 0.3]
+    cloud = prepare_cloud(synthetic_points, inference.load_model(tiny_checkpoint).config).double().numpy()
+    unchecked = config.replace(collision_check=False, max_occluded=1.0, nms=False)
+    grasps = predict(synthetic_points, checkpoint=tiny_checkpoint, config=unchecked, camera_position=camera)
+    if case == "random":   # poses around the cloud, ties in score included
+        rng = np.random.default_rng(5)
+        n = 600
+        grasps = Grasps(cloud[rng.integers(0, len(cloud), n)] + rng.normal(0, 0.01, (n, 3)),
+                        Rotation.random(n, random_state=rng).as_matrix(), scores=np.round(rng.random(n), 2))
+    if case == "fallback":  # nothing passes the shadow check: the discounted ranking of every free grasp
+        real = inference._hidden
+        monkeypatch.setattr(inference, "_hidden", lambda g, *a: np.maximum(real(g, *a), 0.5))
+    cam = None if case == "no_camera" else camera
+    lazy, eager = {}, {}
+    kept = inference.filter_grasps(grasps, cloud, config, camera_position=cam, timings=lazy)
+    gripper = inference.as_gripper(config.gripper)
+    expected = inference._filter_eagerly(grasps, cloud, config, gripper, cam, cam is not None, eager)
+    assert len(expected) > 0 and eager["num_collision_free"] < len(grasps)
+    np.testing.assert_array_equal(kept.centres, expected.centres)
+    np.testing.assert_array_equal(kept.rotations, expected.rotations)
+    np.testing.assert_array_equal(kept.scores, expected.scores)
+    assert lazy.get("num_occlusion_fallback") == eager.get("num_occlusion_fallback")
+    assert (lazy.get("num_occlusion_fallback") == 1) == (case == "fallback")
+    if case == "fallback":
+        assert lazy["num_checked"] == len(grasps)      # nothing kept, so nothing suppressed
+    else:
+        assert lazy["num_checked"] < eager["num_checked"] == len(grasps)

@@ -188,7 +188,6 @@ class AntipodalPlanner:
             return Grasps.empty(), {**times, "total_s": clock() - t0, "n_pairs": 0.0}
         normals = observed_normals(pts, cfg.normal_neighbours, observation.camera_position)
         times["normals_s"] = clock() - t0
-        tree = None
         kept: list[Grasps] = []
         total = pairs_drawn = 0
         oversample = cfg.oversample if spec is not None else 1.0
@@ -211,12 +210,8 @@ class AntipodalPlanner:
             pair_normals = np.stack([normals[first], normals[second]], axis=1)
             candidates = self._expand_pitches(contacts, pair_normals, rng, pairs_drawn)
             if spec is not None:
-                from scipy.spatial import cKDTree
-
-                tree = tree if tree is not None else cKDTree(pts)
                 clear = gripper_lowest_z(candidates, spec, approach=cfg.approach_distance) >= cfg.table_clearance
-                clear[clear] = ~gripper_hits_points(candidates[clear], spec, pts, tree,
-                                                    approach=cfg.approach_distance)
+                clear[clear] = ~gripper_hits_points(candidates[clear], spec, pts, approach=cfg.approach_distance)
                 candidates = candidates[clear]
             times["collision_s"] += clock() - t
             t = clock()

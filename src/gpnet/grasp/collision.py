@@ -8,7 +8,7 @@ whole straight approach along −Z from the pre-grasp ``approach`` back (the see
 5 cm approach) down to the grasp.
 
 These are the checks GPD and the GPNet reference recipe make before any physics: cheap
-(a k-d tree query per box), conservative only in that a box is tested against the points
+(one batched transform of the points per grasp), conservative only in that a box is tested against the points
 actually observed (occluded surface cannot be checked).
 
 All lengths in metres; grasps in the world frame (MIDPOINT centres, :class:`Grasps`);
@@ -17,8 +17,6 @@ All lengths in metres; grasps in the world frame (MIDPOINT centres, :class:`Gras
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 
@@ -63,34 +61,40 @@ def gripper_lowest_z(grasps: Grasps, spec, opening: float | None = None, approac
     return (world[..., 2] - reach).min(axis=1)
 
 
-def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, tree=None, opening: float | None = None,
-                        approach: float = 0.0) -> np.ndarray:
+def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, opening: float | None = None,
+                        approach: float = 0.0, chunk_elements: int = 1_000_000) -> np.ndarray:
     """``(N,)`` bool: an observed point ``(P, 3)`` lies inside one of the open gripper's boxes.
 
-    Exact: for each box, the points within its half diagonal of its centre (one k-d tree
-    ball query for all grasps) are tested in the box frame.  ``tree``: a
-    ``scipy.spatial.cKDTree`` of ``points`` when the caller already has one.
-    :func:`gripper_hits_points_naive` is the brute-force twin the tests compare with.
+    Exact: every point is moved into each grasp's gripper frame (``Rᵀp − Rᵀo``: one matrix
+    product per chunk of grasps, float64, about ``chunk_elements`` coordinates at a time) and
+    tested against the boxes there, where they are axis-aligned, one coordinate at a time.
+    (A k-d tree ball query does not prune here: the swept palm's bounding ball holds the
+    whole object.) :func:`gripper_hits_points_naive` is the brute-force twin the tests
+    compare with.
     """
-    from scipy.spatial import cKDTree
+    import torch
 
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(grasps) == 0 or len(points) == 0:
         return np.zeros(len(grasps), dtype=bool)
-    tree = tree if tree is not None else cKDTree(points)
     centres, half = gripper_boxes(spec, opening, approach)
-    world = box_centres_world(grasps, spec, centres)                              # (N, B, 3)
+    low, high = (centres - half).tolist(), (centres + half).tolist()                  # (B, 3) gripper frame
+    origins = grasps.centres + spec.centre_offset * grasps.rotations[:, :, 2]
+    transposed = torch.tensor(np.swapaxes(grasps.rotations, 1, 2))                    # (N, 3, 3) Rᵀ (a copy)
+    shift = torch.einsum("nij,ni->nj", torch.tensor(grasps.rotations), torch.tensor(origins))   # (N, 3) Rᵀo
+    cloud = torch.tensor(points.T)                                                    # (3, P)
     hit = np.zeros(len(grasps), dtype=bool)
-    for b in range(len(centres)):
-        near = tree.query_ball_point(world[:, b], r=float(np.linalg.norm(half[b])), return_sorted=False)
-        counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
-        if not counts.sum():
-            continue
-        grasp_of = np.repeat(np.arange(len(grasps)), counts)                     # (K,)
-        index = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
-        local = np.einsum("kji,kj->ki", grasps.rotations[grasp_of], points[index] - world[grasp_of, b])
-        inside = np.all(np.abs(local) <= half[b], axis=1)
-        hit[grasp_of[inside]] = True
+    step = max(1, chunk_elements // (3 * len(points)))
+    for s in range(0, len(grasps), step):
+        n = min(step, len(grasps) - s)
+        local = (transposed[s:s + n].reshape(3 * n, 3) @ cloud).reshape(n, 3, -1) - shift[s:s + n, :, None]
+        inside = torch.zeros((n, local.shape[2]), dtype=torch.bool)
+        for lo, hi in zip(low, high):
+            box = (local[:, 0] >= lo[0]) & (local[:, 0] <= hi[0])
+            for j in (1, 2):
+                box &= (local[:, j] >= lo[j]) & (local[:, j] <= hi[j])
+            inside |= box
+        hit[s:s + n] = inside.any(dim=-1).numpy()
     return hit
 
 

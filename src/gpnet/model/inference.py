@@ -356,7 +356,13 @@ def filter_grasps(grasps: Grasps, cloud: np.ndarray, config: PredictConfig | Non
                   camera_position=None, timings: dict | None = None) -> Grasps:
     """The checks after scoring, in inference's order: collision with the observed cloud
     (``collision_check``), the view's shadow (``max_occluded``, when ``camera_position`` is
-    known) and NMS; ``grasps`` best first, the survivors best first.
+    known) and NMS; the survivors best first.
+
+    With NMS on, the checks run lazily, best first in chunks: a grasp that a better grasp
+    already kept suppresses is never checked, since NMS would drop it whatever the checks
+    said. The result is the same as checking every grasp first (tested); the counts
+    ``num_collision_free`` and ``num_unoccluded`` then cover the ``num_checked`` grasps
+    actually checked.
 
     Args:
         grasps: scored grasps (m, the cloud's frame).
@@ -369,25 +375,44 @@ def filter_grasps(grasps: Grasps, cloud: np.ndarray, config: PredictConfig | Non
     config = config or PredictConfig()
     gripper = as_gripper(config.gripper if gripper is None else gripper)
     timings = {} if timings is None else timings
-    t0 = time.perf_counter()
-    if config.collision_check and len(grasps):
-        from gpnet.grasp.collision import collision_free
+    occlusion = config.max_occluded < 1.0 and camera_position is not None
+    if config.nms and (config.collision_check or occlusion) and len(grasps):
+        return _filter_lazily(grasps, cloud, config, gripper, camera_position, occlusion, timings)
+    return _filter_eagerly(grasps, cloud, config, gripper, camera_position, occlusion, timings)
 
-        free = collision_free(grasps, gripper, cloud, approach=config.approach_distance,
-                              table_clearance=config.table_clearance)
-        grasps = grasps[np.nonzero(free)[0]]
+
+def _collision_free(grasps: Grasps, cloud, config: PredictConfig, gripper) -> np.ndarray:
+    from gpnet.grasp.collision import collision_free
+
+    return collision_free(grasps, gripper, cloud, approach=config.approach_distance,
+                          table_clearance=config.table_clearance)
+
+
+def _hidden(grasps: Grasps, cloud, gripper, camera_position) -> np.ndarray:
+    """``(N,)`` the most occluded share of a finger pad or the palm of each grasp."""
+    from gpnet.grasp.occlusion import occluded_fraction
+
+    return occluded_fraction(grasps, gripper, cloud, camera_position).max(axis=1)
+
+
+def _occlusion_fallback(free: Grasps, hidden: np.ndarray) -> Grasps:
+    """Nothing the view could check: the best guesses, discounted by how hidden they are."""
+    return free.replace(scores=free.scores * (1.0 - hidden)).sorted_by_score()
+
+
+def _filter_eagerly(grasps, cloud, config, gripper, camera_position, occlusion, timings) -> Grasps:
+    """Every check on every grasp, then NMS: the definition :func:`_filter_lazily` follows."""
+    t0 = time.perf_counter()
+    timings["num_checked"] = len(grasps)
+    if config.collision_check and len(grasps):
+        grasps = grasps[np.nonzero(_collision_free(grasps, cloud, config, gripper))[0]]
     timings["num_collision_free"] = len(grasps)
     t1 = time.perf_counter()
-    if config.max_occluded < 1.0 and camera_position is not None and len(grasps):
-        from gpnet.grasp.occlusion import occluded_fraction
-
-        hidden = occluded_fraction(grasps, gripper, cloud, camera_position).max(axis=1)         # (N,)
+    if occlusion and len(grasps):
+        hidden = _hidden(grasps, cloud, gripper, camera_position)
         checkable = np.nonzero(hidden <= config.max_occluded)[0]
         timings["num_occlusion_fallback"] = int(len(checkable) == 0)
-        if len(checkable):
-            grasps = grasps[checkable]
-        else:  # nothing the view could check: the best guesses, discounted by how hidden they are
-            grasps = grasps.replace(scores=grasps.scores * (1.0 - hidden)).sorted_by_score()
+        grasps = grasps[checkable] if len(checkable) else _occlusion_fallback(grasps, hidden)
         timings["num_unoccluded"] = len(grasps)
     t2 = time.perf_counter()
     if config.nms and len(grasps):
@@ -395,6 +420,78 @@ def filter_grasps(grasps: Grasps, cloud: np.ndarray, config: PredictConfig | Non
     timings["num_after_nms"] = len(grasps)
     timings.update(collision=t1 - t0, occlusion=t2 - t1, nms=time.perf_counter() - t2)
     return grasps
+
+
+def _filter_lazily(grasps, cloud, config, gripper, camera_position, occlusion, timings, chunk: int = 64) -> Grasps:
+    """:func:`_filter_eagerly` with NMS on, checking only grasps no kept grasp suppresses.
+
+    Greedy NMS keeps a grasp iff it passes the checks and no better kept grasp is within
+    ``nms_distance`` AND ``nms_angle_deg`` of it, so walking the grasps best first (NMS's own
+    order), dropping those a kept grasp suppresses before checking the rest, keeps the same
+    grasps. If none passes both checks, nothing was kept and so every grasp was checked: the
+    occlusion fallback then gets exactly the inputs it gets in the eager order.
+    """
+    angle = math.radians(config.nms_angle_deg)
+    keys = np.where(np.isnan(grasps.scores), -np.inf, grasps.scores)
+    order = np.argsort(-keys, kind="stable")                    # nms()'s order
+    kept: list[int] = []
+    free_all = np.zeros(len(grasps), dtype=bool)
+    hidden_all = np.full(len(grasps), np.nan)
+    checked = n_free = n_unoccluded = 0
+    seconds = dict.fromkeys(("collision", "occlusion", "nms"), 0.0)
+
+    def suppressed(candidates: np.ndarray, by: list[int]) -> np.ndarray:
+        out = np.zeros(len(candidates), dtype=bool)
+        for k in by:        # as nms(): the kept grasp first in both distances
+            near = ~out & (centre_distance(np.broadcast_to(grasps.centres[k], (len(candidates), 3)),
+                                           grasps.centres[candidates]) < config.nms_distance)
+            if near.any():
+                idx = np.nonzero(near)[0]
+                ang = rotation_distance(np.broadcast_to(grasps.rotations[k], (len(idx), 3, 3)),
+                                        grasps.rotations[candidates[idx]])
+                out[idx[ang < angle]] = True
+        return out
+
+    for start in range(0, len(order), chunk):
+        t0 = time.perf_counter()
+        block = order[start:start + chunk]
+        block = block[~suppressed(block, kept)] if kept else block
+        checked += len(block)
+        t1 = time.perf_counter()
+        if config.collision_check and len(block):
+            free = _collision_free(grasps[block], cloud, config, gripper)
+            block = block[free]
+        free_all[block] = True
+        n_free += len(block)
+        t2 = time.perf_counter()
+        if occlusion and len(block):
+            hidden = _hidden(grasps[block], cloud, gripper, camera_position)
+            hidden_all[block] = hidden
+            block = block[hidden <= config.max_occluded]
+            n_unoccluded += len(block)
+        t3 = time.perf_counter()
+        for i in block:     # NMS inside the block, against every grasp kept so far
+            if not kept or not suppressed(np.array([i]), kept)[0]:
+                kept.append(int(i))
+        seconds["nms"] += (t1 - t0) + (time.perf_counter() - t3)
+        seconds["collision"] += t2 - t1
+        seconds["occlusion"] += t3 - t2
+    timings.update(num_checked=checked, num_collision_free=n_free)
+    if occlusion and n_free:    # (the eager order records these only when the shadow check ran)
+        timings["num_unoccluded"] = n_unoccluded
+        timings["num_occlusion_fallback"] = int(not kept)
+    if not kept and occlusion and n_free:
+        t = time.perf_counter()
+        free = np.nonzero(free_all)[0]       # every grasp was checked: none was kept to suppress it
+        out = _occlusion_fallback(grasps[free], hidden_all[free])
+        out = out[nms(out, config.nms_distance, angle)]
+        timings["num_unoccluded"] = n_free
+        seconds["nms"] += time.perf_counter() - t
+    else:
+        out = grasps[np.asarray(kept, dtype=np.int64)]
+    timings["num_after_nms"] = len(out)
+    timings.update(seconds)
+    return out
 
 
 def predict(points=None, *, depth=None, intrinsics=None, camera_pose=None, cloud=None, checkpoint=None,
