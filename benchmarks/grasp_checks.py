@@ -68,6 +68,7 @@ def main() -> None:
     spec = load_gripper()
     print(f"{args.object}: {len(points)} observed points, {args.grasps} grasps (naive twins: {len(few)}), CPU time")
 
+    gripper_hits_points(few[:8], spec, points, approach=0.05)   # warm-up (torch's first products)
     fast, hits = _rate(lambda: gripper_hits_points(grasps, spec, points, approach=0.05), len(grasps))
     slow, naive_hits = _rate(lambda: gripper_hits_points_naive(few, spec, points, approach=0.05), len(few))
     assert np.array_equal(hits[: len(few)], naive_hits), "collision check disagrees with its naive twin"
