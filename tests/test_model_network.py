@@ -162,6 +162,23 @@ def test_network_output_shapes(tiny, cloud):
     assert f.shape[0] == tiny.point_features(cloud[None])[0].shape[0]
 
 
+
+@pytest.mark.parametrize("chunk", [7, 4096])
+def test_scoring_several_pitches_pools_once_and_equals_one_row_each(tiny, cloud, chunk):
+    """``score_grasps`` with ``(Q, K)`` pitches gives the logits of the ``Q·K`` rows scored one
+    pitch each (pair after pair), whatever the chunking."""
+    f = tiny.point_features(cloud)
+    a = tiny.anchors(cloud)
+    pi, ai = proposal_pairs(cloud, a, torch.arange(0, cloud.shape[0], 11), tiny.config.pair_radius)
+    centres = tiny.decode_centres(a[ai], tiny.score_proposals(cloud, f, pi, a[ai])[1])
+    pitches = torch.stack([torch.rand(len(pi)) * 2 - 1, torch.full((len(pi),), -0.5), torch.full((len(pi),), 0.5)], 1)
+    together = tiny.score_grasps(cloud, f, pi, centres, pitches, chunk=chunk)
+    one_each = tiny.score_grasps(cloud, f, pi.repeat_interleave(3), centres.repeat_interleave(3, 0), pitches.reshape(-1))
+    assert len(pi) > 20 and together.shape == (3 * len(pi),)
+    torch.testing.assert_close(together, one_each, rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(together[0::3], together[1::3])     # the pitch does change the score
+
+
 def test_default_backbone_shapes():
     torch.manual_seed(0)
     net = GPNet(GPNetConfig()).eval()

@@ -335,9 +335,12 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
         # where the canonical twin's pitch is at the ±π seam)
         k = config.pitch_samples
         grid = (torch.arange(k, device=dev, dtype=cos.dtype) * 2.0 + 1.0) / k - 1.0
-        cos = torch.cat([cos[:, None], grid.expand(cos.shape[0], -1)], 1).reshape(-1)   # regressed first
-        pi, centre, p = pi.repeat_interleave(k + 1), centre.repeat_interleave(k + 1, 0), p.repeat_interleave(k + 1, 0)
+        cos = torch.cat([cos[:, None], grid.expand(cos.shape[0], -1)], 1)   # (Q, K + 1), the regressed first
+    # each pair's neighbourhood is pooled once for all its pitches; scores pair after pair
     score = torch.sigmoid(model.score_grasps(x, features, pi, centre, cos, candidates=candidates))
+    if config.pitch_samples:
+        k = config.pitch_samples + 1
+        cos, pi, centre, p = cos.reshape(-1), pi.repeat_interleave(k), centre.repeat_interleave(k, 0), p.repeat_interleave(k, 0)
     good = score >= config.score_threshold
     _sync(dev)
     grasps = decode_grasps(p[good].double().cpu().numpy(), centre[good].double().cpu().numpy(),

@@ -320,15 +320,25 @@ class GPNet(nn.Module):
     def score_grasps(self, points: torch.Tensor, features: torch.Tensor, contact_index: torch.Tensor,
                      centres: torch.Tensor, cos: torch.Tensor, chunk: int = 4096,
                      candidates: Candidates | None = None) -> torch.Tensor:
-        """Head 3: grasp-success logits ``(Q,)`` of (contact, centre (Q, 3) m, cos θ (Q,))."""
+        """Head 3: grasp-success logits of (contact, centre (Q, 3) m, cos θ).
+
+        ``cos`` is ``(Q,)``, one pitch per pair (logits ``(Q,)``), or ``(Q, K)``, K pitches of
+        each pair (logits ``(Q·K,)``, pair after pair): a pair's neighbourhood depends only on
+        its contact and centre, so it is gathered and pooled once for all its pitches.
+        """
         out = []
         candidates = candidates if candidates is not None else self.candidates(points)
         half_width = 0.5 * self.config.max_width
-        for s in range(0, contact_index.shape[0], chunk):
-            ci, ce, cs = contact_index[s:s + chunk], centres[s:s + chunk], cos[s:s + chunk]
+        pitches = cos[:, None] if cos.dim() == 1 else cos                               # (Q, K)
+        k = pitches.shape[1]
+        step = max(1, chunk // k)                                                      # pairs per chunk
+        for s in range(0, contact_index.shape[0], step):
+            ci, ce, cs = contact_index[s:s + step], centres[s:s + step], pitches[s:s + step]
             pooled = pool_neighbourhood(features, self.neighbourhood(points, ci, ce, candidates), self.config.local_radius)
-            geometry = torch.cat([ce / self.scale, (ce - points[ci]) / half_width, cs[:, None]], -1)
-            out.append(self.grasp(pooled, geometry))
+            geometry = torch.cat([ce / self.scale, (ce - points[ci]) / half_width], -1)
+            if k > 1:
+                pooled, geometry = pooled.repeat_interleave(k, 0), geometry.repeat_interleave(k, 0)
+            out.append(self.grasp(pooled, torch.cat([geometry, cs.reshape(-1, 1)], -1)))
         return torch.cat(out) if out else features.new_zeros(0)
 
 
