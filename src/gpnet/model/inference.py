@@ -54,6 +54,8 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    checkpoint's simulated success is in the README (``--max-occluded 1`` turns it off).
 5. ``nms`` (optional): greedily drop a grasp whose centre is within 0.04 m AND whose
    orientation is within 60° (symmetric distance of :mod:`gpnet.grasp`) of a better one.
+   With NMS on, the checks of step 4 run lazily, best first: a grasp that a kept one
+   suppresses is never checked, with the same result (:func:`filter_grasps`).
 
 The result is a :class:`gpnet.grasp.Grasps` (MIDPOINT centres, canonical frames) with
 ``scores`` = grasp-classifier probability, best first.
