@@ -5,8 +5,9 @@ Settings, each timed over the same ``--steps`` views (after one warm-up pass tha
 fills the cache):
 
 * ``before``  — no geometry cache, point candidates from dense distances, in-place ReLUs,
-  ``amax`` group pooling and the per-tensor Adam loop (the training step as it was when #14
-  was filed); every other setting uses the training loop's fused Adam;
+  ``amax`` group pooling, every annotated grasp row pooled on its own and the per-tensor Adam
+  loop (the training step as it was when #14 was filed); every other setting uses the
+  training loop's fused Adam and pools each (contact, centre) pair once;
 * ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices and the
   neighbour candidates from the cache (k-d tree candidates on a miss);
 * ``cached + weight_repeats`` — also weighting instead of repeating scarce examples (fewer
@@ -92,9 +93,12 @@ def main() -> None:
             m.inplace = dense
         candidates = proposals.point_candidates_dense if dense else proposals.point_candidates
         pool = (lambda t: t.amax(dim=2)) if dense else backbone.group_max
+        score_grasps = model.score_grasps
+        per_row = (lambda *a, shared_pairs=False, **k: score_grasps(*a, **k)) if dense else score_grasps
         with mock.patch.object(proposals, "point_candidates", candidates), \
                 mock.patch("gpnet.model.network.point_candidates", candidates), \
-                mock.patch("gpnet.model.backbone.group_max", pool):
+                mock.patch("gpnet.model.backbone.group_max", pool), \
+                mock.patch.object(model, "score_grasps", per_row):
             return _time(model, steps, config, cache, yaw, fused=not dense)
 
     for _, config, cache, yaw, dense in settings:   # warm-up (fills the caches)

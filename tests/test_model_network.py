@@ -179,6 +179,30 @@ def test_scoring_several_pitches_pools_once_and_equals_one_row_each(tiny, cloud,
     assert not torch.allclose(together[0::3], together[1::3])     # the pitch does change the score
 
 
+
+def test_shared_pairs_pool_each_pair_once_with_the_same_logits_and_gradients(tiny, cloud):
+    """Rows repeating a (contact, centre) pair at other pitches (a training step's annotated
+    grasps): ``shared_pairs=True`` pools each distinct pair once; logits and the gradients
+    into the features equal scoring every row on its own."""
+    a = tiny.anchors(cloud)
+    pi, ai = proposal_pairs(cloud, a, torch.arange(0, cloud.shape[0], 13), tiny.config.pair_radius)
+    f0 = tiny.point_features(cloud).detach()
+    centres = tiny.decode_centres(a[ai], tiny.score_proposals(cloud, f0, pi, a[ai])[1]).detach()
+    rng = torch.Generator().manual_seed(0)
+    rows = torch.randint(0, len(pi), (3 * len(pi),), generator=rng)          # pairs repeated, in any order
+    cos = torch.rand(len(rows), generator=rng) * 2 - 1
+    outs, grads = [], []
+    for shared in (False, True):
+        f = f0.clone().requires_grad_(True)
+        logits = tiny.score_grasps(cloud, f, pi[rows], centres[rows], cos, shared_pairs=shared)
+        (logits * torch.linspace(-1, 1, len(rows))).sum().backward()
+        outs.append(logits.detach())
+        grads.append(f.grad)
+    assert len(torch.unique(rows)) < len(rows) and grads[0].abs().sum() > 0
+    torch.testing.assert_close(outs[1], outs[0], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(grads[1], grads[0], rtol=1e-4, atol=1e-6)
+
+
 def test_default_backbone_shapes():
     torch.manual_seed(0)
     net = GPNet(GPNetConfig()).eval()

@@ -244,7 +244,8 @@ class GPNet(nn.Module):
             grasp_point = torch.cat([grasp_point, prop_point[:decoded]])
             grasp_centre = torch.cat([grasp_centre, centres])
             grasp_cos = torch.cat([grasp_cos, cos[:decoded].detach()])
-        grasp = self.score_grasps(points, features, grasp_point, grasp_centre, grasp_cos, candidates=candidates)
+        grasp = self.score_grasps(points, features, grasp_point, grasp_centre, grasp_cos, candidates=candidates,
+                                  shared_pairs=True)
         return anti, offsets, cos, grasp
 
     # ------------------------------------------------------------------ stage 1
@@ -319,13 +320,23 @@ class GPNet(nn.Module):
     # ------------------------------------------------------------------ stage 3
     def score_grasps(self, points: torch.Tensor, features: torch.Tensor, contact_index: torch.Tensor,
                      centres: torch.Tensor, cos: torch.Tensor, chunk: int = 4096,
-                     candidates: Candidates | None = None) -> torch.Tensor:
+                     candidates: Candidates | None = None, shared_pairs: bool = False) -> torch.Tensor:
         """Head 3: grasp-success logits of (contact, centre (Q, 3) m, cos θ).
 
         ``cos`` is ``(Q,)``, one pitch per pair (logits ``(Q,)``), or ``(Q, K)``, K pitches of
         each pair (logits ``(Q·K,)``, pair after pair): a pair's neighbourhood depends only on
         its contact and centre, so it is gathered and pooled once for all its pitches.
+        ``shared_pairs``: rows may repeat a (contact, centre) pair with another pitch (the
+        annotated grasps of a training step do): each distinct pair is pooled once.
         """
+        if shared_pairs and cos.dim() == 1 and contact_index.shape[0]:
+            key = torch.cat([contact_index[:, None].to(centres.dtype), centres.detach()], 1)
+            pairs, inverse = torch.unique(key, dim=0, return_inverse=True)
+            if pairs.shape[0] < key.shape[0]:
+                first = torch.full((pairs.shape[0],), key.shape[0], dtype=torch.long, device=key.device)
+                first.scatter_reduce_(0, inverse, torch.arange(key.shape[0], device=key.device), "amin")
+                return self._score_grasp_rows(points, features, contact_index[first], centres[first], cos,
+                                              inverse, chunk, candidates)
         out = []
         candidates = candidates if candidates is not None else self.candidates(points)
         half_width = 0.5 * self.config.max_width
@@ -340,6 +351,17 @@ class GPNet(nn.Module):
                 pooled, geometry = pooled.repeat_interleave(k, 0), geometry.repeat_interleave(k, 0)
             out.append(self.grasp(pooled, torch.cat([geometry, cs.reshape(-1, 1)], -1)))
         return torch.cat(out) if out else features.new_zeros(0)
+
+    def _score_grasp_rows(self, points, features, pair_contact, pair_centre, cos, pair_of_row, chunk, candidates):
+        """Head 3 on rows ``(R,)`` that share ``U`` (contact ``(U,)``, centre ``(U, 3)``) pairs:
+        row ``i`` is pair ``pair_of_row[i]`` at pitch ``cos[i]``; each pair is pooled once."""
+        half_width = 0.5 * self.config.max_width
+        pooled = torch.cat([pool_neighbourhood(features, self.neighbourhood(points, pair_contact[s:s + chunk],
+                                                                            pair_centre[s:s + chunk], candidates),
+                                               self.config.local_radius)
+                            for s in range(0, pair_contact.shape[0], chunk)])
+        geometry = torch.cat([pair_centre / self.scale, (pair_centre - points[pair_contact]) / half_width], -1)
+        return self.grasp(pooled[pair_of_row], torch.cat([geometry[pair_of_row], cos[:, None]], -1))
 
 
 def count_parameters(model: nn.Module) -> int:
