@@ -323,45 +323,38 @@ class GPNet(nn.Module):
                      candidates: Candidates | None = None, shared_pairs: bool = False) -> torch.Tensor:
         """Head 3: grasp-success logits of (contact, centre (Q, 3) m, cos θ).
 
-        ``cos`` is ``(Q,)``, one pitch per pair (logits ``(Q,)``), or ``(Q, K)``, K pitches of
-        each pair (logits ``(Q·K,)``, pair after pair): a pair's neighbourhood depends only on
-        its contact and centre, so it is gathered and pooled once for all its pitches.
-        ``shared_pairs``: rows may repeat a (contact, centre) pair with another pitch (the
-        annotated grasps of a training step do): each distinct pair is pooled once.
+        A pair's neighbourhood depends only on its contact and centre, so it is gathered and
+        pooled once (in chunks of ``chunk`` pairs) for every pitch it is scored at:
+
+        * ``cos (Q,)``: one pitch per pair, logits ``(Q,)``; with ``shared_pairs`` the rows may
+          repeat a (contact, centre) pair at other pitches (a training step's annotated grasps
+          do) and each distinct pair is pooled once;
+        * ``cos (Q, K)``: K pitches of each pair, logits ``(Q·K,)``, pair after pair.
         """
-        if shared_pairs and cos.dim() == 1 and contact_index.shape[0]:
+        if contact_index.shape[0] == 0:
+            return features.new_zeros(0)
+        candidates = candidates if candidates is not None else self.candidates(points)
+        row_pair = None                                   # the pair of each row (None: row i is pair i)
+        if cos.dim() == 2:
+            row_pair = torch.arange(cos.shape[0], device=cos.device).repeat_interleave(cos.shape[1])
+            cos = cos.reshape(-1)
+        elif shared_pairs:
             key = torch.cat([contact_index[:, None].to(centres.dtype), centres.detach()], 1)
             pairs, inverse = torch.unique(key, dim=0, return_inverse=True)
             if pairs.shape[0] < key.shape[0]:
                 first = torch.full((pairs.shape[0],), key.shape[0], dtype=torch.long, device=key.device)
                 first.scatter_reduce_(0, inverse, torch.arange(key.shape[0], device=key.device), "amin")
-                return self._score_grasp_rows(points, features, contact_index[first], centres[first], cos,
-                                              inverse, chunk, candidates)
-        out = []
-        candidates = candidates if candidates is not None else self.candidates(points)
-        half_width = 0.5 * self.config.max_width
-        pitches = cos[:, None] if cos.dim() == 1 else cos                               # (Q, K)
-        k = pitches.shape[1]
-        step = max(1, chunk // k)                                                      # pairs per chunk
-        for s in range(0, contact_index.shape[0], step):
-            ci, ce, cs = contact_index[s:s + step], centres[s:s + step], pitches[s:s + step]
-            pooled = pool_neighbourhood(features, self.neighbourhood(points, ci, ce, candidates), self.config.local_radius)
-            geometry = torch.cat([ce / self.scale, (ce - points[ci]) / half_width], -1)
-            if k > 1:
-                pooled, geometry = pooled.repeat_interleave(k, 0), geometry.repeat_interleave(k, 0)
-            out.append(self.grasp(pooled, torch.cat([geometry, cs.reshape(-1, 1)], -1)))
-        return torch.cat(out) if out else features.new_zeros(0)
-
-    def _score_grasp_rows(self, points, features, pair_contact, pair_centre, cos, pair_of_row, chunk, candidates):
-        """Head 3 on rows ``(R,)`` that share ``U`` (contact ``(U,)``, centre ``(U, 3)``) pairs:
-        row ``i`` is pair ``pair_of_row[i]`` at pitch ``cos[i]``; each pair is pooled once."""
-        half_width = 0.5 * self.config.max_width
-        pooled = torch.cat([pool_neighbourhood(features, self.neighbourhood(points, pair_contact[s:s + chunk],
-                                                                            pair_centre[s:s + chunk], candidates),
+                contact_index, centres, row_pair = contact_index[first], centres[first], inverse
+        pooled = torch.cat([pool_neighbourhood(features, self.neighbourhood(points, contact_index[s:s + chunk],
+                                                                            centres[s:s + chunk], candidates),
                                                self.config.local_radius)
-                            for s in range(0, pair_contact.shape[0], chunk)])
-        geometry = torch.cat([pair_centre / self.scale, (pair_centre - points[pair_contact]) / half_width], -1)
-        return self.grasp(pooled[pair_of_row], torch.cat([geometry[pair_of_row], cos[:, None]], -1))
+                            for s in range(0, contact_index.shape[0], chunk)])
+        geometry = torch.cat([centres / self.scale, (centres - points[contact_index]) / (0.5 * self.config.max_width)], -1)
+        out = []
+        for s in range(0, cos.shape[0], chunk):      # the head on ``chunk`` rows at a time
+            rows = slice(s, s + chunk) if row_pair is None else row_pair[s:s + chunk]
+            out.append(self.grasp(pooled[rows], torch.cat([geometry[rows], cos[s:s + chunk, None]], -1)))
+        return torch.cat(out)
 
 
 def count_parameters(model: nn.Module) -> int:
