@@ -80,13 +80,15 @@ def _choose_weighted(rng: np.random.Generator, n_items: int, n: int, weighted: b
     return pick, np.ones(len(pick))
 
 
-def _negative_pairs(points, anchors, contacts: np.ndarray, pair_radius: float, positive_keys: np.ndarray,
+def _negative_pairs(points, anchors, contacts: np.ndarray, pair_radius: float, positive: np.ndarray,
                     n: int, rng, weighted: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` (point, anchor) pairs within ``pair_radius`` of ``contacts`` that are not positive
+    (``positive (P·A,)`` bool, indexed by ``point · A + anchor``), and their weights."""
     if n <= 0 or len(contacts) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
     pi, ai = proposal_pairs(points, anchors, torch.as_tensor(contacts, device=points.device), pair_radius)
     pi, ai = pi.cpu().numpy(), ai.cpu().numpy()
-    free = ~np.isin(pi * anchors.shape[0] + ai, positive_keys)
+    free = ~positive[pi * anchors.shape[0] + ai]
     pi, ai = pi[free], ai[free]
     pick, w = _choose_weighted(rng, len(pi), n, weighted)
     return pi[pick], ai[pick], w
@@ -117,9 +119,10 @@ def sample_step_targets(points: torch.Tensor, anchors: torch.Tensor, targets: Vi
     n_unl = int(round(n_neg * unlabelled_negative_fraction)) if len(unlabelled) else 0
     if len(labelled) == 0:
         n_unl = n_neg
-    keys = targets.pos_point * n_anchor + targets.pos_anchor
-    neg_l = _negative_pairs(points, anchors, labelled, pair_radius, keys, n_neg - n_unl, rng, weight_repeats)
-    neg_u = _negative_pairs(points, anchors, unlabelled, pair_radius, keys, n_unl, rng, weight_repeats)
+    positive = np.zeros(points.shape[0] * n_anchor, dtype=bool)     # a lookup table: cheaper than np.isin
+    positive[targets.pos_point * n_anchor + targets.pos_anchor] = True
+    neg_l = _negative_pairs(points, anchors, labelled, pair_radius, positive, n_neg - n_unl, rng, weight_repeats)
+    neg_u = _negative_pairs(points, anchors, unlabelled, pair_radius, positive, n_unl, rng, weight_repeats)
     point = np.concatenate([targets.pos_point[pos], neg_l[0], neg_u[0]])
     anchor = np.concatenate([targets.pos_anchor[pos], neg_l[1], neg_u[1]])
     prop_weight = np.concatenate([w_pos, neg_l[2], neg_u[2]])
