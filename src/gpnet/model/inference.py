@@ -190,11 +190,19 @@ def nms(grasps: Grasps, distance: float = 0.04, angle: float = math.pi / 3) -> n
         rest = np.nonzero(alive[i + 1:])[0] + i + 1
         if not len(rest):
             break
-        near = rest[centre_distance(np.broadcast_to(centres[i], (len(rest), 3)), centres[rest]) < distance]
-        if len(near):
-            ang = rotation_distance(np.broadcast_to(rots[i], (len(near), 3, 3)), rots[near])
-            alive[near[ang < angle]] = False
+        alive[rest[_suppressed(centres[i], rots[i], centres[rest], rots[rest], distance, angle)]] = False
     return order[np.asarray(keep, dtype=np.int64)]
+
+
+def _suppressed(centre, rotation, centres, rotations, distance: float, angle: float) -> np.ndarray:
+    """``(N,)`` bool: the grasps ``centres (N, 3)`` (m), ``rotations (N, 3, 3)`` that NMS
+    drops for a kept grasp ``centre (3,)``, ``rotation (3, 3)``: centre within ``distance``
+    AND orientation within ``angle`` (rad); orientations compared only for the near ones."""
+    out = centre_distance(np.broadcast_to(centre, centres.shape), centres) < distance
+    if out.any():
+        near = np.nonzero(out)[0]
+        out[near] = rotation_distance(np.broadcast_to(rotation, (len(near), 3, 3)), rotations[near]) < angle
+    return out
 
 
 # ---------------------------------------------------------------------------- predict
@@ -445,22 +453,17 @@ def _filter_lazily(grasps, cloud, config, gripper, camera_position, occlusion, t
     checked = n_free = n_unoccluded = 0
     seconds = dict.fromkeys(("collision", "occlusion", "nms"), 0.0)
 
-    def suppressed(candidates: np.ndarray, by: list[int]) -> np.ndarray:
+    def suppressed(candidates: np.ndarray) -> np.ndarray:     # by any grasp kept so far
         out = np.zeros(len(candidates), dtype=bool)
-        for k in by:        # as nms(): the kept grasp first in both distances
-            near = ~out & (centre_distance(np.broadcast_to(grasps.centres[k], (len(candidates), 3)),
-                                           grasps.centres[candidates]) < config.nms_distance)
-            if near.any():
-                idx = np.nonzero(near)[0]
-                ang = rotation_distance(np.broadcast_to(grasps.rotations[k], (len(idx), 3, 3)),
-                                        grasps.rotations[candidates[idx]])
-                out[idx[ang < angle]] = True
+        for k in kept:
+            out |= _suppressed(grasps.centres[k], grasps.rotations[k], grasps.centres[candidates],
+                               grasps.rotations[candidates], config.nms_distance, angle)
         return out
 
     for start in range(0, len(order), chunk):
         t0 = time.perf_counter()
         block = order[start:start + chunk]
-        block = block[~suppressed(block, kept)] if kept else block
+        block = block[~suppressed(block)]
         checked += len(block)
         t1 = time.perf_counter()
         if config.collision_check and len(block):
@@ -475,9 +478,10 @@ def _filter_lazily(grasps, cloud, config, gripper, camera_position, occlusion, t
             block = block[hidden <= config.max_occluded]
             n_unoccluded += len(block)
         t3 = time.perf_counter()
-        for i in block:     # NMS inside the block, against every grasp kept so far
-            if not kept or not suppressed(np.array([i]), kept)[0]:
-                kept.append(int(i))
+        # no earlier kept grasp suppresses these (checked above, nothing kept since): NMS among
+        # themselves, in the same order, finishes the block
+        if len(block):
+            kept.extend(block[nms(grasps[block], config.nms_distance, angle)].tolist())
         seconds["nms"] += (t1 - t0) + (time.perf_counter() - t3)
         seconds["collision"] += t2 - t1
         seconds["occlusion"] += t3 - t2
