@@ -5,9 +5,12 @@ Settings, each timed over the same ``--steps`` views (after one warm-up pass tha
 fills the cache):
 
 * ``before``  — no geometry cache, point candidates from dense distances, in-place ReLUs,
-  ``amax`` group pooling, every annotated grasp row pooled on its own and the per-tensor Adam
-  loop (the training step as it was when #14 was filed); every other setting uses the
-  training loop's fused Adam and pools each (contact, centre) pair once;
+  ``amax`` group pooling, the backbone's first layers on every group member and
+  interpolated point (``forward_reference``), every annotated grasp row pooled on its own,
+  the per-tensor Adam loop, and filing time's copies of the neighbour gathers (advanced
+  indexing), of the candidate padding (boolean-mask assignment) and of the anchor distances
+  of the targets (the training step as it was when #14 was filed); every other setting uses
+  the training loop's fused Adam and pools each (contact, centre) pair once;
 * ``cached``  — the default: the backbone's FPS / ball-query / interpolation indices and the
   neighbour candidates from the cache (k-d tree candidates on a miss);
 * ``cached + weight_repeats`` — also weighting instead of repeating scarce examples (fewer
@@ -39,6 +42,47 @@ from gpnet.model.batch import as_view, open_source
 from gpnet.model.loop import make_optimizer
 from gpnet.model.network import GPNet, GPNetConfig
 from gpnet.model.train import GeometryCache, TrainConfig, _step_loss, _view_step_inputs
+
+
+# ---- the shared code of filing time that has been made faster since, for ``before`` only
+def _filing_pack_candidates(rows, cols, dist, p, points):
+    from gpnet.model.proposals import Candidates
+
+    count = torch.bincount(rows, minlength=p)
+    width = max(int(count.max()) if p else 1, 1)
+    valid = torch.arange(width)[None, :] < count[:, None]
+    index = torch.zeros(p, width, dtype=torch.long)
+    distance = torch.full((p, width), float("inf"), dtype=points.dtype)
+    index[valid] = cols                      # assignment through the boolean mask
+    distance[valid] = dist
+    return Candidates(index, distance, valid)
+
+
+def _filing_disc_neighbourhood(points, contact_index, towards, radius, k, cap=128, candidates=None):
+    from gpnet.model.proposals import Neighbourhoods
+
+    q = contact_index.shape[0]
+    cand = candidates.index[contact_index]   # advanced indexing
+    p = points[contact_index]
+    rel = points[cand] - p[:, None, :]
+    axis = torch.nn.functional.normalize(p - towards, dim=-1)
+    dprime = candidates.distance[contact_index] + torch.einsum("qcd,qd->qc", rel, axis).abs_()
+    inside = dprime < radius
+    rows, slots = torch.nonzero(inside, as_tuple=True)
+    count = torch.bincount(rows, minlength=q)
+    over = torch.nonzero(count > k).view(-1)
+    if over.numel():
+        d = torch.where(inside[over], dprime[over], torch.full_like(dprime[over], float("inf")))
+        trimmed = torch.zeros_like(inside[over])
+        trimmed.scatter_(1, d.topk(k, dim=-1, largest=False).indices, True)
+        inside[over] = trimmed
+        count[over] = k
+        rows, slots = torch.nonzero(inside, as_tuple=True)
+    return Neighbourhoods(rows, cand[rows, slots], dprime[rows, slots], count)
+
+
+def _filing_cdist(a, b):
+    return np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
 
 
 def _time(model, views, config, cache, yaw: bool, fused: bool) -> tuple[float, float]:
@@ -73,6 +117,7 @@ def main() -> None:
     model = GPNet(GPNetConfig.compact())
     base = TrainConfig(decoded_grasps_per_view=256, angle_weight=1.0)
     half = base.replace(weight_repeats=True, proposals_per_view=2000, grasps_per_view=1000)
+    from gpnet.data import labels
     from gpnet.model import backbone, proposals
 
     settings = [
@@ -95,7 +140,17 @@ def main() -> None:
         pool = (lambda t: t.amax(dim=2)) if dense else backbone.group_max
         score_grasps = model.score_grasps
         per_row = (lambda *a, shared_pairs=False, **k: score_grasps(*a, **k)) if dense else score_grasps
+        sa = backbone.SetAbstractionMSG.forward_reference if dense else backbone.SetAbstractionMSG.forward
+        fp = backbone.FeaturePropagation.forward_reference if dense else backbone.FeaturePropagation.forward
+        pack = _filing_pack_candidates if dense else proposals._pack_candidates
+        disc = _filing_disc_neighbourhood if dense else proposals.disc_neighbourhood
+        cdist = _filing_cdist if dense else labels.cdist
         with mock.patch.object(proposals, "point_candidates", candidates), \
+                mock.patch.object(proposals, "_pack_candidates", pack), \
+                mock.patch("gpnet.model.network.disc_neighbourhood", disc), \
+                mock.patch.object(labels, "cdist", cdist), \
+                mock.patch.object(backbone.SetAbstractionMSG, "forward", sa), \
+                mock.patch.object(backbone.FeaturePropagation, "forward", fp), \
                 mock.patch("gpnet.model.network.point_candidates", candidates), \
                 mock.patch("gpnet.model.backbone.group_max", pool), \
                 mock.patch.object(model, "score_grasps", per_row):

@@ -119,3 +119,42 @@ def test_contact_relative_cos_decodes_back_to_the_gt_frames():
         seen_c2 |= bool(np.any(which == 1))
         changed |= bool(np.any(t.grasp_cos != v["gt_cos"][t.grasp_index]))
     assert seen_c2 and changed
+
+
+def test_mapping_then_anchors_is_view_targets_and_a_rotation_only_turns_the_centres():
+    """view_targets = anchor_targets(map_view_grasps): the split a training cache relies on.
+    The mapping of a view rotated about Z equals the mapping of the view, rotated
+    (``MappedGrasps.rotated``): the same points, groups and contact-relative cos θ."""
+    from gpnet.data.labels import anchor_targets, map_view_grasps
+    from gpnet.model.augment import rotate_view, yaw_matrix
+    from gpnet.model.batch import TrainingView
+    from gpnet.model.synthetic import synthetic_view
+
+    view = TrainingView.from_mapping(synthetic_view(3, num_points=900))
+    pts = view.points.astype(np.float64)
+    anchors = np.stack(np.meshgrid(*[np.arange(-0.099, 0.1, 0.022)] * 2, np.arange(0.011, 0.2, 0.022),
+                                   indexing="ij"), -1).reshape(-1, 3)
+    args = (view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success)
+    whole = view_targets(pts, *args, anchors)
+    split = anchor_targets(map_view_grasps(pts, *args), anchors)
+    for field in whole.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(split, field), getattr(whole, field), err_msg=field)
+    assert whole.num_positive_pairs > 0 and len(whole.grasp_point) > 0
+
+    r = yaw_matrix(2.3)
+    turned = rotate_view(view, r)
+    fresh = map_view_grasps(turned.points.astype(np.float64), turned.gt_contacts, turned.gt_centres, turned.gt_cos,
+                            turned.gt_success)
+    cached = map_view_grasps(pts, *args).rotated(r)
+    assert len(cached.group_point) == len(fresh.group_point) > 0   # (groups are numbered by frame-dependent keys)
+    # the targets at the turned view's anchors are the same, whichever frame the mapping came from
+    turned_anchors = anchors @ r.T
+    a, b = anchor_targets(cached, turned_anchors), anchor_targets(fresh, turned_anchors)
+    assert a.num_positive_pairs > 0
+    for field in whole.__dataclass_fields__:
+        x, y = getattr(a, field), getattr(b, field)
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, atol=1e-6, err_msg=field)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=field)
+    assert not np.allclose(cached.group_centre, map_view_grasps(pts, *args).group_centre)  # it did turn

@@ -1,6 +1,7 @@
 """GPNet network pieces: shapes, anchors, disc neighbourhoods vs naive, pooling, input checks."""
 
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import torch
 
 from gpnet.errors import ConfigError, GpnetError
 from gpnet.model.anchors import anchor_radius, anchors_in_bbox, grid_anchors
-from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud
+from gpnet.model.network import GPNet, GPNetConfig, prepare_cloud, unique_rows
 from gpnet.model.proposals import (
     disc_neighbourhood,
     disc_neighbourhood_naive,
@@ -274,3 +275,45 @@ def test_group_max_matches_amax_with_padding_repeats_and_relu_zeros():
         grads.append((out.detach(), f.grad))
     assert torch.equal(grads[0][0], grads[1][0])
     assert grads[0][1].abs().sum() > 0 and torch.allclose(grads[0][1], grads[1][1], atol=1e-6)
+
+
+@pytest.mark.parametrize("norm", ["none", "layer"])
+def test_backbone_first_layers_per_point_equal_the_methods_grouped_form(norm):
+    """SetAbstractionMSG / FeaturePropagation apply their first (affine) layer per point
+    before gathering or interpolating: the same values and gradients as ``forward_reference``
+    (group [xyz − centre, features] or interpolate-and-concatenate, then the whole MLP)."""
+    from gpnet.model import backbone
+
+    torch.manual_seed(1)
+    cfg = GPNetConfig.tiny(norm=norm)
+    net = GPNet(cfg).double()
+    x = prepare_cloud(synthetic_view(2, num_points=900)["points"], cfg).double()
+    outputs = []
+    for reference in (False, True):
+        sa = backbone.SetAbstractionMSG.forward_reference if reference else backbone.SetAbstractionMSG.forward
+        fp = backbone.FeaturePropagation.forward_reference if reference else backbone.FeaturePropagation.forward
+        net.zero_grad()
+        with mock.patch.object(backbone.SetAbstractionMSG, "forward", sa), \
+                mock.patch.object(backbone.FeaturePropagation, "forward", fp):
+            f = net.point_features(x)
+        (f * torch.linspace(-1, 1, f.numel(), dtype=f.dtype).reshape(f.shape)).sum().backward()
+        outputs.append((f.detach(), [p.grad.clone() for p in net.backbone.parameters()]))
+    (f_new, g_new), (f_ref, g_ref) = outputs
+    assert f_new.abs().max() > 0 and len(g_new) == len(list(net.backbone.parameters()))
+    torch.testing.assert_close(f_new, f_ref, rtol=1e-9, atol=1e-12)
+    for a, b in zip(g_new, g_ref):
+        torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-12)
+    assert sum(float(g.abs().sum()) for g in g_new) > 0
+
+
+def test_unique_rows_is_torch_unique_with_first_occurrences():
+    gen = torch.Generator().manual_seed(0)
+    for n in (0, 1, 7, 500):
+        key = torch.randint(0, 3, (n, 4), generator=gen).double()   # many repeated rows
+        inverse, first = unique_rows(key)
+        distinct, expected = torch.unique(key, dim=0, return_inverse=True)
+        assert torch.equal(inverse, expected.reshape(-1)) and torch.equal(key[first], distinct)
+        # the first row holding each distinct one
+        lowest = [int(torch.nonzero((key == row).all(1))[0]) for row in distinct]
+        assert first.tolist() == lowest
+    assert len(unique_rows(key)[1]) < 500

@@ -3,6 +3,7 @@ yaw augmentation keeps labels valid, repeat weighting equals repetition, the cos
 schedule, and the inference-distribution validation on views with a known answer."""
 
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -68,9 +69,16 @@ def test_cached_and_uncached_steps_give_the_same_loss(model, views):
     same += [torch.equal(a, b) for la, lb in zip(fresh.groups, cached.groups) for a, b in zip(la, lb)]
     same += [torch.equal(a, b) for a, b in zip(fresh.interp_index, cached.interp_index)]
     assert all(same) and len(same) == 4 + 8 + 4
-    yawed_cached, _ = _loss(model, views[0], config, cache, yaw=0.7)
-    yawed_plain, _ = _loss(model, views[0], config, None, yaw=0.7)
+    # ... and the cached mapping of the annotations onto the points, its centres turned
+    import gpnet.model.train as train_module
+
+    with mock.patch.object(train_module, "map_view_grasps", wraps=train_module.map_view_grasps) as mapping:
+        yawed_cached, _ = _loss(model, views[0], config, cache, yaw=0.7)
+        assert mapping.call_count == 0
+        yawed_plain, _ = _loss(model, views[0], config, None, yaw=0.7)
+        assert mapping.call_count == 1
     assert yawed_cached["total"] == pytest.approx(yawed_plain["total"], rel=1e-5)
+    assert yawed_cached["total"] != pytest.approx(plain["total"], rel=1e-3)   # the yaw changed the step
 
 
 def test_a_rotated_views_targets_decode_to_the_rotated_grasps(model, views):

@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from gpnet.config import StageConfig, require_positive
 from gpnet.errors import InputError
@@ -124,20 +125,45 @@ def contact_relative_cos(gt_contacts, gt_centres, gt_cos, which) -> np.ndarray:
     return sign * np.asarray(gt_cos, dtype=np.float64)
 
 
-def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
-                 config: LabelConfig | None = None) -> ViewTargets:
-    """Training targets of one view (see the module docstring).
+@dataclasses.dataclass(frozen=True, eq=False)
+class MappedGrasps:
+    """What :func:`view_targets` derives from a view's annotated grasps before the anchors:
+    the mapping onto the observed points and the groups (``M`` mapped grasps, ``N`` groups).
 
-    Args:
-        points: ``(P, 3)`` observed cloud (m, world) exactly as the network sees it.
-        gt_contacts ``(G, 2, 3)``, gt_centres ``(G, 3)``, gt_cos ``(G,)``, gt_success ``(G,)``:
-            the object's annotated grasps in the same frame.
-        anchors: ``(A, 3)`` anchors of this view (m).
+    grasp_point ``(M,)`` int64 observed contact; grasp_index ``(M,)`` int64 into the GT;
+    grasp_centre ``(M, 3)`` float64 (m); grasp_cos ``(M,)`` contact-relative cos θ;
+    grasp_success ``(M,)`` bool; group_point ``(N,)`` int64; group_centre ``(N, 3)`` float64 (m);
+    group_cos ``(N, max_pitches)`` successful contact-relative cos θ padded with 0 and
+    group_mask ``(N, max_pitches)`` bool.
+
+    A rotation of the view (cloud and grasps together) leaves all of it unchanged but the
+    centres (:meth:`rotated`; contact-relative cos θ turns with the grasp), so a training cache
+    keeps it across yaw augmentation while the anchors, a grid in the rotated cloud's box, change.
     """
+
+    grasp_point: np.ndarray
+    grasp_index: np.ndarray
+    grasp_centre: np.ndarray
+    grasp_cos: np.ndarray
+    grasp_success: np.ndarray
+    group_point: np.ndarray
+    group_centre: np.ndarray
+    group_cos: np.ndarray
+    group_mask: np.ndarray
+
+    def rotated(self, rotation: np.ndarray) -> "MappedGrasps":
+        """The same mapping of the view rotated by ``rotation (3, 3)`` about the world origin."""
+        r = np.asarray(rotation, dtype=np.float64)
+        return dataclasses.replace(self, grasp_centre=self.grasp_centre @ r.T, group_centre=self.group_centre @ r.T)
+
+
+def map_view_grasps(points, gt_contacts, gt_centres, gt_cos, gt_success,
+                    config: LabelConfig | None = None) -> MappedGrasps:
+    """The mapping and groups of :func:`view_targets` (see the module docstring): the part of
+    a view's targets that does not depend on the anchors. Arguments as :func:`view_targets`'."""
     config = config or LabelConfig()
     pts = _check("points", points, (3,))
     centres = _check("gt_centres", gt_centres, (3,))
-    anchors = _check("anchors", anchors, (3,))
     cos = np.asarray(gt_cos, dtype=np.float64).reshape(-1)
     success = np.asarray(gt_success, dtype=bool).reshape(-1)
     if not (len(cos) == len(success) == len(centres) == len(np.asarray(gt_contacts))):
@@ -156,7 +182,6 @@ def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
     n_groups = int(group.max()) + 1 if len(group) else 0
     first = np.full(n_groups, len(group), dtype=np.int64)
     np.minimum.at(first, group, np.arange(len(group)))
-    group_point, group_centre = gp[first], gc[first]
 
     # up to max_pitches successful cos per group, in GT order
     k = config.max_pitches
@@ -172,11 +197,21 @@ def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
         keep = slot < k
         group_cos[g_sorted[keep], slot[keep]] = gcos[rows_sorted[keep]]
         group_mask[g_sorted[keep], slot[keep]] = True
+    return MappedGrasps(gp, mapped.astype(np.int64), gc, gcos, gsucc, gp[first], gc[first].reshape(-1, 3),
+                        group_cos, group_mask)
 
+
+def anchor_targets(mapped: MappedGrasps, anchors, config: LabelConfig | None = None) -> ViewTargets:
+    """The view's targets from its :func:`map_view_grasps` and its anchors ``(A, 3)`` (m):
+    the antipodal positives and their regression targets (module docstring)."""
+    config = config or LabelConfig()
+    anchors = _check("anchors", anchors, (3,))
+    group_point, group_centre = mapped.group_point, mapped.group_centre
+    n_groups, k = len(group_point), config.max_pitches
     # antipodal positives: (group, anchor) with |centre − anchor| < r; one target per (point, anchor)
     r = config.anchor_radius
     if n_groups and len(anchors):
-        d = np.linalg.norm(group_centre[:, None, :] - anchors[None, :, :], axis=-1)
+        d = cdist(group_centre, anchors)
         g_idx, a_idx = np.nonzero(d < r)
         dist = d[g_idx, a_idx]
         p_idx = group_point[g_idx]
@@ -189,9 +224,26 @@ def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
         g_idx = a_idx = p_idx = np.zeros(0, dtype=np.int64)
     pos_centre = group_centre[g_idx] if n_groups else np.zeros((0, 3))
     return ViewTargets(
-        grasp_point=gp, grasp_index=mapped.astype(np.int64), grasp_centre=gc, grasp_cos=gcos, grasp_success=gsucc,
+        grasp_point=mapped.grasp_point, grasp_index=mapped.grasp_index, grasp_centre=mapped.grasp_centre,
+        grasp_cos=mapped.grasp_cos, grasp_success=mapped.grasp_success,
         pos_point=p_idx.astype(np.int64), pos_anchor=a_idx.astype(np.int64), pos_centre=pos_centre,
         pos_offset=(anchors[a_idx] - pos_centre) / r if len(a_idx) else np.zeros((0, 3)),
-        pos_cos=group_cos[g_idx] if n_groups else np.zeros((0, k)),
-        pos_cos_mask=group_mask[g_idx] if n_groups else np.zeros((0, k), dtype=bool),
+        pos_cos=mapped.group_cos[g_idx] if n_groups else np.zeros((0, k)),
+        pos_cos_mask=mapped.group_mask[g_idx] if n_groups else np.zeros((0, k), dtype=bool),
     )
+
+
+def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
+                 config: LabelConfig | None = None) -> ViewTargets:
+    """Training targets of one view (see the module docstring):
+    :func:`anchor_targets` of :func:`map_view_grasps`.
+
+    Args:
+        points: ``(P, 3)`` observed cloud (m, world) exactly as the network sees it.
+        gt_contacts ``(G, 2, 3)``, gt_centres ``(G, 3)``, gt_cos ``(G,)``, gt_success ``(G,)``:
+            the object's annotated grasps in the same frame.
+        anchors: ``(A, 3)`` anchors of this view (m).
+    """
+    config = config or LabelConfig()
+    anchors = _check("anchors", anchors, (3,))
+    return anchor_targets(map_view_grasps(points, gt_contacts, gt_centres, gt_cos, gt_success, config), anchors, config)

@@ -11,6 +11,7 @@ import dataclasses
 from typing import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from gpnet.model.ops import ball_query, farthest_point_sample, group_points
@@ -125,6 +126,28 @@ class SetAbstractionMSG(nn.Module):
         if centre_idx is None or groups is None:
             centre_idx, groups = self.plan(xyz)
         centres = group_points(xyz, centre_idx)
+        inputs = xyz if features is None else torch.cat([xyz, features], dim=-1)
+        outputs = []
+        for idx, mlp in zip(groups, self.mlps):
+            first, rest = mlp[0], mlp[1:]
+            # the first layer is affine, so W·[xyz_j − c, f_j] + b = (W·[xyz_j, f_j])_j − (W_xyz·c − b):
+            # applied once per input point and gathered, instead of once per group member (each
+            # point sits in several groups), and the grouped [xyz − c, f] is never built
+            h = group_points(F.linear(inputs, first.weight), idx) \
+                - F.linear(centres, first.weight[:, :3], -first.bias)[:, :, None, :]
+            if isinstance(rest[-1], nn.ReLU):  # max(relu(z)) = relu(max(z)): K times less ReLU work
+                outputs.append(torch.relu(group_max(rest[:-1](h))))
+            else:
+                outputs.append(group_max(rest(h)))
+        return centres, torch.cat(outputs, dim=-1)
+
+    def forward_reference(self, xyz: torch.Tensor, features: torch.Tensor | None, centre_idx: torch.Tensor | None = None,
+                          groups: Sequence[torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` as written in the method (group ``[xyz − centre, features]``, the
+        whole MLP on every group member, then the max): the twin the tests compare with."""
+        if centre_idx is None or groups is None:
+            centre_idx, groups = self.plan(xyz)
+        centres = group_points(xyz, centre_idx)
         outputs = []
         for idx, mlp in zip(groups, self.mlps):
             grouped = group_points(xyz, idx) - centres[:, :, None, :]
@@ -145,6 +168,17 @@ class FeaturePropagation(nn.Module):
     def forward(self, fine_features, coarse_features, index, weight):
         """``index``/``weight (B, n, 3)``: the fine points' three nearest coarse points
         (:func:`gpnet.model.ops.three_nn_interpolate.three_nn_weights`)."""
+        first, rest = self.mlp[0], self.mlp[1:]
+        c = coarse_features.shape[-1]
+        # the first layer is affine: W·[Σ w_i c_i, f] + b = Σ w_i (W_c·c_i) + (W_f·f + b), so it
+        # runs on the coarse points (a quarter as many) before the interpolation
+        h = (group_points(F.linear(coarse_features, first.weight[:, :c]), index) * weight[..., None]).sum(-2)
+        h = h + (first.bias if fine_features is None else F.linear(fine_features, first.weight[:, c:], first.bias))
+        return rest(h)
+
+    def forward_reference(self, fine_features, coarse_features, index, weight):
+        """:meth:`forward` as written in the method (interpolate, concatenate, MLP): the twin
+        the tests compare with."""
         up = (group_points(coarse_features, index) * weight[..., None]).sum(-2)
         if fine_features is not None:
             up = torch.cat([up, fine_features], dim=-1)

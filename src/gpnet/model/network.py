@@ -340,10 +340,8 @@ class GPNet(nn.Module):
             cos = cos.reshape(-1)
         elif shared_pairs:
             key = torch.cat([contact_index[:, None].to(centres.dtype), centres.detach()], 1)
-            pairs, inverse = torch.unique(key, dim=0, return_inverse=True)
-            if pairs.shape[0] < key.shape[0]:
-                first = torch.full((pairs.shape[0],), key.shape[0], dtype=torch.long, device=key.device)
-                first.scatter_reduce_(0, inverse, torch.arange(key.shape[0], device=key.device), "amin")
+            inverse, first = unique_rows(key)
+            if first.shape[0] < key.shape[0]:
                 contact_index, centres, row_pair = contact_index[first], centres[first], inverse
         pooled = torch.cat([pool_neighbourhood(features, self.neighbourhood(points, contact_index[s:s + chunk],
                                                                             centres[s:s + chunk], candidates),
@@ -357,8 +355,27 @@ class GPNet(nn.Module):
         return torch.cat(out)
 
 
+def unique_rows(key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The distinct rows of ``key (N, D)`` in lexicographic order (``torch.unique(key, dim=0)``'s):
+    ``inverse (N,)`` int64, the distinct row of each row, and ``first (U,)`` int64, the first
+    row holding each distinct one; ``key[first]`` are the distinct rows.
+
+    D stable sorts of one column each, last column first (torch.unique with ``dim`` compares
+    whole rows one pair at a time, many times slower)."""
+    n = key.shape[0]
+    order = torch.arange(n, device=key.device)
+    for j in reversed(range(key.shape[1])):
+        order = order[torch.sort(key[order, j], stable=True).indices]
+    ordered = key[order]
+    new = torch.ones(n, dtype=torch.bool, device=key.device)
+    new[1:] = (ordered[1:] != ordered[:-1]).any(1)
+    inverse = torch.empty(n, dtype=torch.long, device=key.device)
+    inverse[order] = torch.cumsum(new, 0) - 1
+    return inverse, order[new]   # stable sorts: each run starts at its lowest row
+
+
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-__all__ = ["GPNet", "GPNetConfig", "prepare_cloud", "count_parameters"]
+__all__ = ["GPNet", "GPNetConfig", "prepare_cloud", "count_parameters", "unique_rows"]

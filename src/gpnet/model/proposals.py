@@ -81,13 +81,11 @@ class CompactCandidates:
         p = points.shape[0]
         if self.count.shape[0] != p:
             raise ValueError(f"CompactCandidates of {self.count.shape[0]} points used for a cloud of {p}")
-        count = self.count.numpy()
-        rows = np.repeat(np.arange(p), count)
-        cols = self.cols.numpy().astype(np.int64)
-        dist = _pair_distance(points.detach().cpu().numpy(), rows, cols)
         dev = points.device
-        return _pack_candidates(torch.from_numpy(rows).to(dev), torch.from_numpy(cols).to(dev),
-                                torch.from_numpy(dist).to(device=dev, dtype=points.dtype), p, points)
+        count = self.count.to(device=dev, dtype=torch.long)
+        rows = torch.repeat_interleave(torch.arange(p, device=dev), count)
+        cols = self.cols.to(device=dev, dtype=torch.long)
+        return _pack_candidates(rows, cols, _pair_distance(points.detach(), rows, cols), p, points)
 
 
 def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:
@@ -102,14 +100,14 @@ def point_candidates(points: torch.Tensor, radius: float, cap: int, chunk: int =
         return point_candidates_dense(points, radius, cap, chunk)
     from scipy.spatial import cKDTree
 
-    x = points.detach().numpy()
-    tree = cKDTree(x.astype(np.float64))
+    x = points.detach()
+    tree = cKDTree(x.numpy().astype(np.float64))
     # a hair beyond the radius, then the exact test in the points' dtype below
     pairs = tree.query_pairs(radius * (1 + 1e-6) + 1e-9, output_type="ndarray")
     p = x.shape[0]
     rows = np.concatenate([np.arange(p), pairs[:, 0], pairs[:, 1]])
     cols = np.concatenate([np.arange(p), pairs[:, 1], pairs[:, 0]])
-    dist = _pair_distance(x, rows, cols)
+    dist = _pair_distance(x, torch.from_numpy(rows), torch.from_numpy(cols)).numpy()
     keep = (dist < radius) | (rows == cols)
     rows, cols, dist = rows[keep], cols[keep], dist[keep]
     count = np.bincount(rows, minlength=p)
@@ -128,20 +126,21 @@ def _pack_candidates(rows: torch.Tensor, cols: torch.Tensor, dist: torch.Tensor,
     """Pad row-major ``(rows, cols, dist)`` entries (rows non-decreasing) to ``(P, W)``."""
     count = torch.bincount(rows, minlength=p)
     width = max(int(count.max()) if p else 1, 1)
-    # row-major entries fill the row-major True slots of the mask in order
+    # row-major entries fill the row-major True slots of the mask in order (masked_scatter_:
+    # several times faster than assigning through the boolean mask)
     valid = torch.arange(width, device=points.device)[None, :] < count[:, None]
-    index = torch.zeros(p, width, dtype=torch.long, device=points.device)
+    index = torch.zeros(p, width, dtype=torch.long, device=points.device).masked_scatter_(valid, cols)
     distance = torch.full((p, width), float("inf"), dtype=points.dtype, device=points.device)
-    index[valid] = cols
-    distance[valid] = dist
+    distance.masked_scatter_(valid, dist.to(points.dtype))
     return Candidates(index, distance, valid)
 
 
-def _pair_distance(x: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """``|x[rows] − x[cols]|`` in ``x``'s dtype: the one measurement of candidate distances
-    (a cached list's, :meth:`CompactCandidates.expand`, equals a fresh one's bit for bit)."""
-    d = x[rows] - x[cols]
-    return np.sqrt(np.einsum("ij,ij->i", d, d))
+def _pair_distance(x: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor) -> torch.Tensor:
+    """``|x[rows] − x[cols]|`` ``(E,)`` in ``x``'s dtype (``x (P, 3)``, int64 ``rows``/``cols (E,)``):
+    the one measurement of candidate distances (a cached list's, :meth:`CompactCandidates.expand`,
+    equals a fresh one's bit for bit)."""
+    d = x.index_select(0, rows) - x.index_select(0, cols)
+    return d.mul_(d).sum(1).sqrt_()
 
 
 def point_candidates_dense(points: torch.Tensor, radius: float, cap: int, chunk: int = 2048) -> Candidates:
@@ -220,15 +219,15 @@ def disc_neighbourhood(points: torch.Tensor, contact_index: torch.Tensor, toward
         return Neighbourhoods(z, z, z.to(points.dtype), z)
     if candidates is None:
         candidates = point_candidates(points, radius, cap)
-    cand = candidates.index[contact_index]  # (Q, W)
-    p = points[contact_index]
-    rel = points[cand] - p[:, None, :]  # (Q, W, 3)
+    # index_select, not advanced indexing: the same gathers, several times faster on the CPU
+    cand = candidates.index.index_select(0, contact_index)  # (Q, W)
+    p = points.index_select(0, contact_index)
+    rel = points.index_select(0, cand.view(-1)).view(q, -1, 3) - p[:, None, :]  # (Q, W, 3)
     axis = torch.nn.functional.normalize(p - towards, dim=-1)
     # padding slots have distance inf, so they never pass the radius test
-    dprime = candidates.distance[contact_index] + torch.einsum("qcd,qd->qc", rel, axis).abs_()
+    dprime = candidates.distance.index_select(0, contact_index) + torch.bmm(rel, axis[:, :, None])[..., 0].abs_()
     inside = dprime < radius
-    rows, slots = torch.nonzero(inside, as_tuple=True)
-    count = torch.bincount(rows, minlength=q)
+    count = inside.sum(1)
     over = torch.nonzero(count > k).view(-1)
     if over.numel():  # more than k qualify: keep the k smallest d'
         d = torch.where(inside[over], dprime[over], torch.full_like(dprime[over], float("inf")))
@@ -237,8 +236,8 @@ def disc_neighbourhood(points: torch.Tensor, contact_index: torch.Tensor, toward
         trimmed.scatter_(1, keep, True)
         inside[over] = trimmed
         count[over] = k
-        rows, slots = torch.nonzero(inside, as_tuple=True)
-    return Neighbourhoods(rows, cand[rows, slots], dprime[rows, slots], count)
+    rows = torch.repeat_interleave(torch.arange(q, device=dev), count)   # row-major, as masked_select
+    return Neighbourhoods(rows, cand.masked_select(inside), dprime.masked_select(inside), count)
 
 
 def disc_neighbourhood_naive(points, contact_index, towards, radius: float, k: int) -> tuple[np.ndarray, np.ndarray]:

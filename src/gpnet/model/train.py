@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
-from gpnet.data.labels import LabelConfig, view_targets
+from gpnet.data.labels import LabelConfig, MappedGrasps, anchor_targets, map_view_grasps, view_targets
 from gpnet.errors import ConfigError, InputError
 from gpnet.model.batch import as_view
 from gpnet.model.checkpoint import check_device
@@ -150,25 +150,34 @@ class TrainConfig(StageConfig):
 
 # ---------------------------------------------------------------------------- one view
 class GeometryCache:
-    """Per-view cache of what depends only on a view's points: the prepared cloud ``(P, 3)``
-    float32 (m, world, before augmentation), its :class:`BackbonePlan` (int16 indices) and
-    its neighbour candidates (:class:`gpnet.model.proposals.CompactCandidates`, int16 CSR),
-    keyed by ``(view index, cloud seed)``; all three are unchanged by a yaw of the cloud.
-    Memory grows with the points per view (see the README's training figures)."""
+    """Per-view cache of what depends only on a view's points and annotations: the prepared
+    cloud ``(P, 3)`` float32 (m, world, before augmentation), its :class:`BackbonePlan` (int16
+    indices), its neighbour candidates (:class:`gpnet.model.proposals.CompactCandidates`, int16
+    CSR) and its annotations mapped onto the points (:class:`gpnet.data.labels.MappedGrasps`),
+    keyed by ``(view index, cloud seed)``; a yaw of the cloud changes none of them but the
+    mapped centres, which turn with it. Memory grows with the points per view (see the README's
+    training figures)."""
 
     def __init__(self):
-        self.entries: dict[tuple[int, int], tuple[torch.Tensor, BackbonePlan, CompactCandidates]] = {}
+        self.entries: dict[tuple[int, int], tuple[torch.Tensor, BackbonePlan, CompactCandidates, MappedGrasps]] = {}
 
-    def get(self, model: GPNet, points: np.ndarray, key: tuple[int, int], cloud_seed: int
-            ) -> tuple[torch.Tensor, BackbonePlan, CompactCandidates]:
-        if len(points) <= model.config.max_points:  # not subsampled: the seed does not matter
+    def get(self, model: GPNet, view, key: tuple[int, int], cloud_seed: int
+            ) -> tuple[torch.Tensor, BackbonePlan, CompactCandidates, MappedGrasps]:
+        if len(view.points) <= model.config.max_points:  # not subsampled: the seed does not matter
             key = (key[0], -1)
         hit = self.entries.get(key)
         if hit is None:
-            x = prepare_cloud(points, model.config, seed=cloud_seed)
+            x = prepare_cloud(view.points, model.config, seed=cloud_seed)
             on = x.to(next(model.parameters()).device)
-            hit = self.entries[key] = (x, model.plan(on).compact(), model.candidates(on).compact())
+            hit = self.entries[key] = (x, model.plan(on).compact(), model.candidates(on).compact(),
+                                       _mapped_grasps(model, x, view))
         return hit
+
+
+def _mapped_grasps(model: GPNet, x: torch.Tensor, view) -> MappedGrasps:
+    """``view``'s annotations mapped onto its prepared cloud ``x (P, 3)`` (same frame)."""
+    return map_view_grasps(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
+                           LabelConfig(anchor_radius=model.config.anchor_radius))
 
 
 def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int,
@@ -177,10 +186,10 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
     candidates (both None without a cache) of one view, rotated by ``yaw`` (rad) about world
     Z first."""
     mc = model.config
-    plan = candidates = None
+    plan = candidates = mapped = None
     if cache is not None and (key is None or key[1] == -1 or len(view.points) <= mc.max_points):
         # (a fresh subsample of a large cloud, key (view, seed), is not worth keeping)
-        x, plan, candidates = cache.get(model, view.points, key if key is not None else (cloud_seed, -1), cloud_seed)
+        x, plan, candidates, mapped = cache.get(model, view, key if key is not None else (cloud_seed, -1), cloud_seed)
         plan = plan.to(device)
     else:
         x = prepare_cloud(view.points, mc, seed=cloud_seed)
@@ -189,15 +198,19 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
             raise ConfigError("yaw augmentation needs a model whose scale is the same in x and y")
         r = yaw_matrix(yaw)
         x = torch.from_numpy((x.double().numpy() @ r.T).astype(np.float32))
-        view = rotate_view(view, r)
+        if mapped is None:
+            view = rotate_view(view, r)
+        else:  # the cached mapping, its centres turned with the cloud (the GT itself is not needed)
+            mapped = mapped.rotated(r)
     x = x.to(device)
     if candidates is not None:  # the cached lists, distances measured in the (rotated) cloud
         candidates = candidates.expand(x)
     anchors = model.anchors(x)
     if anchors.shape[0] == 0:
         raise InputError("no anchors inside the cloud's bounding box")
-    targets = view_targets(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
-                           anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
+    if mapped is None:
+        mapped = _mapped_grasps(model, x, view)
+    targets = anchor_targets(mapped, anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
     st = sample_step_targets(x, anchors, targets, rng, config.proposals_per_view, config.positive_fraction,
                              config.grasps_per_view, config.grasp_positive_fraction,
                              config.unlabelled_negative_fraction, mc.pair_radius, config.weight_repeats)
