@@ -156,7 +156,7 @@ def point_candidates_dense(points: torch.Tensor, radius: float, cap: int, chunk:
         over = torch.nonzero(torch.bincount(r, minlength=d.shape[0]) > cap).view(-1)
         if over.numel():  # dense clouds: keep the cap nearest
             dd = torch.where(inside[over], d[over], torch.full_like(d[over], float("inf")))
-            keep = dd.topk(cap, dim=-1, largest=False).indices
+            keep = dd.topk(cap, dim=-1, largest=False, sorted=False).indices
             trimmed = torch.zeros_like(inside[over])
             trimmed.scatter_(1, keep, True)
             inside[over] = trimmed
@@ -231,7 +231,7 @@ def disc_neighbourhood(points: torch.Tensor, contact_index: torch.Tensor, toward
     over = torch.nonzero(count > k).view(-1)
     if over.numel():  # more than k qualify: keep the k smallest d'
         d = torch.where(inside[over], dprime[over], torch.full_like(dprime[over], float("inf")))
-        keep = d.topk(k, dim=-1, largest=False).indices
+        keep = d.topk(k, dim=-1, largest=False, sorted=False).indices   # a set: unsorted is ~3x faster
         trimmed = torch.zeros_like(inside[over])
         trimmed.scatter_(1, keep, True)
         inside[over] = trimmed

@@ -41,16 +41,31 @@ def estimate_normals(points: torch.Tensor, k: int = 16, chunk: int = 2048,
     return out if batched else out[0]
 
 
+def _nearest(cloud: torch.Tensor, queries: torch.Tensor, k: int, chunk: int, tree: bool | None = None) -> torch.Tensor:
+    """``(M, k)`` int64 indices into ``cloud (N, 3)`` of the ``k`` nearest points of each of
+    ``queries (M, 3)``, nearest first: a k-d tree (scipy, float64; ``tree=None``: on the CPU),
+    else dense distances in row chunks (the CPU's dense scan of every point dominated
+    inference's normals)."""
+    if tree or (tree is None and cloud.device.type == "cpu"):
+        from scipy.spatial import cKDTree
+
+        _, idx = cKDTree(cloud.detach().double().numpy()).query(queries.detach().double().numpy(), k)
+        return torch.from_numpy(np.asarray(idx, dtype=np.int64).reshape(queries.shape[0], k))
+    return torch.cat([torch.cdist(queries[s:s + chunk], cloud).topk(k, dim=-1, largest=False).indices
+                      for s in range(0, queries.shape[0], chunk)]) if queries.shape[0] else \
+        torch.zeros(0, k, dtype=torch.long, device=cloud.device)
+
+
 def _normals_at(cloud: torch.Tensor, queries: torch.Tensor, k: int, chunk: int,
                 viewpoint: torch.Tensor | None = None) -> torch.Tensor:
     """Normals ``(M, 3)`` at ``queries (M, 3)`` (points of ``cloud (N, 3)``) from their k-NN in
     the cloud, oriented towards ``viewpoint (3,)`` or, without one, away from the centroid."""
     centroid = cloud.mean(0)
     out = torch.empty_like(queries)
+    neighbours = _nearest(cloud, queries, k, chunk)                                # (M, k)
     for s in range(0, queries.shape[0], chunk):
         rows = queries[s:s + chunk]
-        idx = torch.cdist(rows, cloud).topk(k, dim=-1, largest=False).indices      # (R, k)
-        nb = cloud[idx]                                                            # (R, k, 3)
+        nb = cloud[neighbours[s:s + chunk]]                                        # (R, k, 3)
         centred = nb - nb.mean(1, keepdim=True)
         cov = centred.transpose(1, 2) @ centred / k                                # (R, 3, 3)
         # float64 eigh: float32 is unreliable for near-degenerate (flat) patches
