@@ -228,7 +228,7 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(tiny_checkpoint,
     assert inside_friction_cone(sphere, idx, tangent, 100.0).all()    # a wide cone takes the tangent
     # in predict: every kept grasp passes, and the check only removes grasps
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0)
+                          friction_cone_deg=0.0, friction_cone_tolerance=0.0)
     everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     checked = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(friction_cone_deg=60.0))
     assert 0 < len(checked) < len(everything)
@@ -265,6 +265,33 @@ def test_friction_cone_tolerance_widens_the_apex_by_a_disc():
         PredictConfig(friction_cone_tolerance=-0.001)
 
 
+def test_snap_with_tolerance_turns_thin_wall_axes_onto_the_normal_keeping_the_depth():
+    """The patch of the tolerance test: with the tolerance, the thin wall's centre (2 mm deep,
+    3 mm aside, 56° off) is snapped onto the normal at its depth, 2 mm; without it, it stays;
+    a centre within the angle keeps its distance either way; one outside the widened cone stays."""
+    from gpnet.model.inference import inside_friction_cone, inward_normals, snap_to_normal
+
+    g = np.linspace(-0.01, 0.01, 21)
+    patch = torch.tensor(np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3))
+    idx = torch.tensor([220] * 4)
+    camera = np.array([0.0, 0.0, 0.5])
+    inward = inward_normals(patch, idx, camera_position=camera)
+    t20 = math.tan(math.radians(20.0))
+    centres = torch.tensor([[0.003, 0.0, -0.002],      # thin wall: snapped to depth 2 mm with the tolerance
+                            [0.01 * t20, 0.0, -0.01],   # 20° off: snapped keeping its length either way
+                            [0.0045, 0.0, -0.0015],     # beyond the widened cone: stays
+                            [0.003, 0.0, 0.002]])       # outward: stays
+    plain = snap_to_normal(patch[idx], centres, inward, 30.0)
+    wide = snap_to_normal(patch[idx], centres, inward, 30.0, tolerance=0.0035)
+    length20 = 0.01 / math.cos(math.radians(20.0))
+    np.testing.assert_allclose(plain.numpy(), [[0.003, 0.0, -0.002], [0.0, 0.0, -length20], [0.0045, 0.0, -0.0015],
+                                               [0.003, 0.0, 0.002]], atol=1e-12)
+    np.testing.assert_allclose(wide.numpy(), [[0.0, 0.0, -0.002], [0.0, 0.0, -length20], [0.0045, 0.0, -0.0015],
+                                              [0.003, 0.0, 0.002]], atol=1e-12)
+    # what the tolerance snapped is inside even the strict cone afterwards
+    assert inside_friction_cone(patch, idx, wide, 30.0, camera_position=camera).tolist() == [True, True, False, False]
+
+
 def test_snap_to_normal_turns_near_axes_onto_the_inward_normal(tiny_checkpoint, synthetic_points):
     """A flat patch z = 0 seen from above (inward normal -Z): axes within the snap angle are
     turned onto -Z keeping their length, the others stay; in predict the snapped grasps' axes
@@ -286,7 +313,7 @@ def test_snap_to_normal_turns_near_axes_onto_the_inward_normal(tiny_checkpoint, 
     np.testing.assert_allclose(snapped.numpy(), [[0.0, 0.0, -0.02 / c40], [0.0, 0.02 * t50, -0.02], [0.0, 0.0, -0.03],
                                                  [0.01, 0.0, 0.01]], atol=1e-12)
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, axis_snap_deg=0.0, max_proposals=2000)
+                          friction_cone_deg=0.0, friction_cone_tolerance=0.0, axis_snap_deg=0.0, max_proposals=2000)
     plain = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     snap = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(axis_snap_deg=60.0))
     assert len(snap) == len(plain) > 0   # widths are kept, so the same grasps pass the width limit

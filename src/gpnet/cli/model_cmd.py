@@ -167,10 +167,11 @@ def register(app: typer.Typer) -> None:
         friction_cone: float = typer.Option(30.0, "--friction-cone", min=0.0, max=180.0, help="Drop grasps whose "
                                             "closing axis is farther than this (degrees) from the contact's inward "
                                             "normal (0: off)."),
-        friction_cone_tolerance: float = typer.Option(0.0, "--friction-cone-tolerance", min=0.0, help="Widen the "
-                                                      "friction cone's apex by a disc of this radius (m): the "
-                                                      "contact is an observed point up to the label radius, "
-                                                      f"{LabelConfig().contact_tolerance:g}, from the true one (0: off)."),
+        friction_cone_tolerance: float = typer.Option(LabelConfig.contact_tolerance, "--friction-cone-tolerance",
+                                                      min=0.0, help="Widen the friction cone's apex by a disc of this "
+                                                      "radius (m; default the label radius): the contact is an observed "
+                                                      "point up to that far from the true one; the axes it admits are "
+                                                      "snapped onto the normal keeping their depth (0: off)."),
         axis_snap: float = typer.Option(30.0, "--axis-snap", min=0.0, max=89.9, help="Turn a "
                                         "closing axis this close (degrees) to the contact's inward normal onto it, "
                                         "keeping the centre's distance from the contact (0: off)."),

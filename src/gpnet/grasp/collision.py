@@ -67,7 +67,8 @@ def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, opening: float
 
     Exact: every point is moved into each grasp's gripper frame (``Rᵀp − Rᵀo``: one matrix
     product per chunk of grasps, float64, about ``chunk_elements`` coordinates at a time) and
-    tested against the boxes there, where they are axis-aligned, one coordinate at a time.
+    tested against the boxes there, where they are axis-aligned, one coordinate at a time
+    (both fingers at once on ``|x|``, as :func:`gripper_boxes` mirrors them).
     (A k-d tree ball query does not prune here: the swept palm's bounding ball holds the
     whole object.) :func:`gripper_hits_points_naive` is the brute-force twin the tests
     compare with.
@@ -78,7 +79,11 @@ def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, opening: float
     if len(grasps) == 0 or len(points) == 0:
         return np.zeros(len(grasps), dtype=bool)
     centres, half = gripper_boxes(spec, opening, approach)
-    low, high = (centres - half).tolist(), (centres + half).tolist()                  # (B, 3) gripper frame
+    low, high = centres - half, centres + half                                       # (B, 3) gripper frame
+    # gripper_boxes' fingers mirror each other in x and every box is centred on y = 0 (the
+    # palm also on x = 0): so |x| and |y| test both fingers at once, with the same bounds
+    finger_x, finger_y, finger_z = (float(low[1, 0]), float(high[1, 0])), float(high[1, 1]), (low[1, 2], high[1, 2])
+    palm_x, palm_y, palm_z = float(high[2, 0]), float(high[2, 1]), (low[2, 2], high[2, 2])
     origins = grasps.centres + spec.centre_offset * grasps.rotations[:, :, 2]
     transposed = torch.tensor(np.swapaxes(grasps.rotations, 1, 2))                    # (N, 3, 3) Rᵀ (a copy)
     shift = torch.einsum("nij,ni->nj", torch.tensor(grasps.rotations), torch.tensor(origins))   # (N, 3) Rᵀo
@@ -87,14 +92,14 @@ def gripper_hits_points(grasps: Grasps, spec, points: np.ndarray, opening: float
     step = max(1, chunk_elements // (3 * len(points)))
     for s in range(0, len(grasps), step):
         n = min(step, len(grasps) - s)
-        local = (transposed[s:s + n].reshape(3 * n, 3) @ cloud).reshape(n, 3, -1) - shift[s:s + n, :, None]
-        inside = torch.zeros((n, local.shape[2]), dtype=torch.bool)
-        for lo, hi in zip(low, high):
-            box = (local[:, 0] >= lo[0]) & (local[:, 0] <= hi[0])
-            for j in (1, 2):
-                box &= (local[:, j] >= lo[j]) & (local[:, j] <= hi[j])
-            inside |= box
-        hit[s:s + n] = inside.any(dim=-1).numpy()
+        # coordinate-major (3, n, P): each coordinate's block contiguous; the box tests in numpy,
+        # several times faster than torch's on small boolean arrays
+        rows = transposed[s:s + n].permute(1, 0, 2).reshape(3 * n, 3)
+        local = torch.addmm(-shift[s:s + n].T.reshape(3 * n, 1), rows, cloud).numpy().reshape(3, n, -1)
+        ax, ay, z = np.abs(local[0]), np.abs(local[1]), local[2]
+        fingers = (ax >= finger_x[0]) & (ax <= finger_x[1]) & (ay <= finger_y) & (z >= finger_z[0]) & (z <= finger_z[1])
+        palm = (ax <= palm_x) & (ay <= palm_y) & (z >= palm_z[0]) & (z <= palm_z[1])
+        hit[s:s + n] = (fingers | palm).any(axis=-1)
     return hit
 
 

@@ -21,11 +21,14 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`,
    oriented by the view's camera when it is known (``camera_position``, a depth input) and
    away from the cloud's centroid otherwise, which is wrong on concave surfaces;
-   ``friction_cone_tolerance`` widens the cone's apex by a disc, off by default: see
-   :func:`inside_friction_cone`; before that check, ``axis_snap_deg`` (30°, the cone's angle,
-   so the same grasps pass) turns a closing axis that close to the contact's inward normal
-   onto it, keeping the centre's distance from the contact (:func:`snap_to_normal`: the
-   regressed direction is the network's least precise output);
+   ``friction_cone_tolerance`` (the label radius, 3.5 mm; 0: off) widens the cone's apex by a
+   disc of that radius, :func:`inside_friction_cone`: the observed contact lies up to that far
+   from the true one, which on a thin wall tilts a sound pinch far out of the cone; before
+   that check, ``axis_snap_deg`` (30°, the cone's angle, so the same grasps pass) turns a
+   closing axis that close to the contact's inward normal onto it, keeping the centre's
+   distance from the contact, and an axis that passes only by the tolerance onto it keeping
+   the centre's depth (:func:`snap_to_normal`: the regressed direction is the network's
+   least precise output; unsnapped, the tolerance let in many tilted grasps that slip);
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), give each decoded (contact, centre)
@@ -72,6 +75,7 @@ import numpy as np
 import torch
 
 from gpnet.config import StageConfig, require, require_non_negative, require_positive
+from gpnet.data.labels import LabelConfig
 from gpnet.io.clouds import read_cloud
 from gpnet.errors import InputError
 from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_distance, rotations_from_axis_pitch
@@ -94,7 +98,7 @@ class PredictConfig(StageConfig):
     max_grasps: int = 0          # 0: keep all
     seed: int = 0                # cloud subsampling and proposal subset
     friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
-    friction_cone_tolerance: float = 0.0  # m: lateral slack of the cone's apex (inside_friction_cone)
+    friction_cone_tolerance: float = LabelConfig.contact_tolerance  # m: the cone's apex widened by the label radius (inside_friction_cone)
     axis_snap_deg: float = 30.0  # 0: off; closing axes this close to the inward normal are turned onto it (snap_to_normal)
     collision_check: bool = True
     approach_distance: float = 0.05
@@ -237,11 +241,18 @@ def inward_normals(points: torch.Tensor, contact_index: torch.Tensor, neighbours
 
 
 def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.Tensor,
-                   max_angle_deg: float) -> torch.Tensor:
+                   max_angle_deg: float, tolerance: float = 0.0) -> torch.Tensor:
     """Centres ``(Q, 3)`` (m) with every closing axis ``contact → centre`` that is within
     ``max_angle_deg`` of the contact's inward normal turned onto that normal, keeping the
     centre's distance from the contact (``c' = p + n·|c − p|``: the half-width stays); the
     others are returned unchanged.
+
+    ``tolerance`` (m) > 0 also snaps the axes outside that angle whose centre lies inside the
+    cone widened by a disc of that radius about its apex (:func:`inside_friction_cone`'s
+    ``tolerance``), keeping the centre's depth along the normal (``c' = p + n·((c − p)·n)``):
+    on a thin wall the observed contact lies up to the label radius beside the true one, so a
+    sound pinch (its centre a few mm deep) is decoded with a steeply tilted axis; its depth is
+    the wall's half-thickness, its tilt only the contact's offset.
 
     Why: the regressed centre's direction is the network's least precise output, while for a
     grasp through an observed contact the closing axis of a sound (antipodal) grasp lies near
@@ -254,7 +265,21 @@ def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.
     offset = centres - contacts
     length = offset.norm(dim=-1)
     near = _within_angle(offset, inward, max_angle_deg)
-    return torch.where(near[:, None], contacts + inward * length[:, None], centres)
+    out = torch.where(near[:, None], contacts + inward * length[:, None], centres)
+    if tolerance > 0:
+        depth = (offset * inward).sum(-1)
+        widened = ~near & _within_widened_cone(offset, inward, depth, max_angle_deg, tolerance)
+        out = torch.where(widened[:, None], contacts + inward * depth[:, None], out)
+    return out
+
+
+def _within_widened_cone(offset: torch.Tensor, inward: torch.Tensor, depth: torch.Tensor, angle_deg: float,
+                         tolerance: float) -> torch.Tensor:
+    """``(Q,)`` bool: ``offset (Q, 3)`` ends inside the cone of ``angle_deg`` about the unit
+    ``inward (Q, 3)`` widened by a disc of radius ``tolerance`` (m) about its apex (``depth (Q,)``:
+    ``offset · inward``)."""
+    lateral = (offset - depth[:, None] * inward).norm(dim=-1)
+    return (depth > 0) & (lateral <= math.tan(math.radians(angle_deg)) * depth + tolerance)
 
 
 def _within_angle(offset: torch.Tensor, inward: torch.Tensor, angle_deg: float) -> torch.Tensor:
@@ -284,9 +309,7 @@ def inside_friction_cone(points: torch.Tensor, contact_index: torch.Tensor, cent
     offset = centres - points[contact_index]
     inside = _within_angle(offset, inward, half_angle_deg)
     if tolerance > 0 and half_angle_deg < 90.0:
-        depth = (offset * inward).sum(-1)
-        lateral = (offset - depth[:, None] * inward).norm(dim=-1)
-        inside |= (depth > 0) & (lateral <= math.tan(math.radians(half_angle_deg)) * depth + tolerance)
+        inside |= _within_widened_cone(offset, inward, (offset * inward).sum(-1), half_angle_deg, tolerance)
     return inside
 
 
@@ -332,7 +355,7 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     inward = None
     if config.axis_snap_deg > 0 and pi.shape[0]:
         inward = inward_normals(x, pi, camera_position=camera_position)
-        centre = snap_to_normal(p, centre, inward, config.axis_snap_deg)
+        centre = snap_to_normal(p, centre, inward, config.axis_snap_deg, config.friction_cone_tolerance)
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):
