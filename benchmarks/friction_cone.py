@@ -1,6 +1,6 @@
 """Pass rates of inference's friction-cone filter on annotated grasps, per object category.
 
-    python benchmarks/friction_cone.py DATASET [--half-angle 30] [--neighbours 16] [--max-views N] [--tolerance 0.0035]
+    python benchmarks/friction_cone.py DATASET [--half-angle 30] [--neighbours 16] [--max-views N] [--tolerance M]
 
 For every view of a dataset made by ``gpnet generate`` and every *successful* annotated
 grasp of that view's scene, each of the grasp's two contacts that the view saw (an observed
@@ -16,7 +16,8 @@ inference does when the camera is known) and away from the cloud's centroid (the
 for a bare cloud); and the grasps with a visible contact and the share with at least one
 passing contact (the network may decode a grasp from either of its contacts).
 ``--tolerance`` is inference's ``PredictConfig.friction_cone_tolerance`` (the cone's apex
-widened by that radius, see :func:`gpnet.model.inference.inside_friction_cone`).
+widened by that radius, see :func:`gpnet.model.inference.inside_friction_cone`; default:
+inference's default, the label radius; 0 for the strict cone).
 
 The last column checks the *annotated* closing axis (contact → centre of the annotation)
 at the observed point with the camera-oriented normal: it separates the normal's error
@@ -38,10 +39,13 @@ LABEL_RADIUS = 0.0035  # m: gpnet.data.labels' contact radius
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from gpnet.model.inference import PredictConfig
+
     parser.add_argument("dataset", type=Path)
     parser.add_argument("--half-angle", type=float, default=30.0)
     parser.add_argument("--neighbours", type=int, default=16)
-    parser.add_argument("--tolerance", type=float, default=0.0, help="m, the cone apex's lateral slack")
+    parser.add_argument("--tolerance", type=float, default=PredictConfig.friction_cone_tolerance,
+                        help="m, the cone apex's lateral slack (0: the strict cone)")
     parser.add_argument("--max-views", type=int, default=0, help="views per object (0: all)")
     args = parser.parse_args()
 
