@@ -269,7 +269,7 @@ def test_snap_with_tolerance_turns_thin_wall_axes_onto_the_normal_keeping_the_de
     """The patch of the tolerance test: with the tolerance, the thin wall's centre (2 mm deep,
     3 mm aside, 56° off) is snapped onto the normal at its depth, 2 mm; without it, it stays;
     a centre within the angle keeps its distance either way; one outside the widened cone stays."""
-    from gpnet.model.inference import inside_friction_cone, inward_normals, snap_to_normal
+    from gpnet.model.inference import inside_friction_cone, inward_normals, snap_admitted_by_tolerance, snap_to_normal
 
     g = np.linspace(-0.01, 0.01, 21)
     patch = torch.tensor(np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3))
@@ -282,7 +282,7 @@ def test_snap_with_tolerance_turns_thin_wall_axes_onto_the_normal_keeping_the_de
                             [0.0045, 0.0, -0.0015],     # beyond the widened cone: stays
                             [0.003, 0.0, 0.002]])       # outward: stays
     plain = snap_to_normal(patch[idx], centres, inward, 30.0)
-    wide = snap_to_normal(patch[idx], centres, inward, 30.0, tolerance=0.0035)
+    wide = snap_admitted_by_tolerance(patch[idx], plain, inward, 30.0, 0.0035)     # inference's order
     length20 = 0.01 / math.cos(math.radians(20.0))
     np.testing.assert_allclose(plain.numpy(), [[0.003, 0.0, -0.002], [0.0, 0.0, -length20], [0.0045, 0.0, -0.0015],
                                                [0.003, 0.0, 0.002]], atol=1e-12)
@@ -290,6 +290,22 @@ def test_snap_with_tolerance_turns_thin_wall_axes_onto_the_normal_keeping_the_de
                                               [0.003, 0.0, 0.002]], atol=1e-12)
     # what the tolerance snapped is inside even the strict cone afterwards
     assert inside_friction_cone(patch, idx, wide, 30.0, camera_position=camera).tolist() == [True, True, False, False]
+
+
+def test_what_the_tolerance_admits_is_snapped_even_with_axis_snapping_off(tiny_checkpoint, synthetic_points):
+    """predict with axis_snap_deg=0: the grasps the tolerance adds are on their contact's
+    normal, so every kept grasp lies inside the strict cone."""
+    from gpnet.model.inference import inside_friction_cone, load_model
+    from gpnet.model.network import prepare_cloud
+
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          axis_snap_deg=0.0, max_proposals=2000)
+    strict = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(friction_cone_tolerance=0.0))
+    widened = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
+    assert loose.friction_cone_tolerance > 0 and len(widened) > len(strict) > 0
+    x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double()
+    near = torch.cdist(torch.tensor(widened.contacts[:, 0]), x).argmin(1)
+    assert inside_friction_cone(x, near, torch.tensor(widened.centres), 30.0 + 0.1).all()
 
 
 def test_snap_to_normal_turns_near_axes_onto_the_inward_normal(tiny_checkpoint, synthetic_points):

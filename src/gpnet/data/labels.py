@@ -245,5 +245,4 @@ def view_targets(points, gt_contacts, gt_centres, gt_cos, gt_success, anchors,
         anchors: ``(A, 3)`` anchors of this view (m).
     """
     config = config or LabelConfig()
-    anchors = _check("anchors", anchors, (3,))
     return anchor_targets(map_view_grasps(points, gt_contacts, gt_centres, gt_cos, gt_success, config), anchors, config)

@@ -26,9 +26,10 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    from the true one, which on a thin wall tilts a sound pinch far out of the cone; before
    that check, ``axis_snap_deg`` (30°, the cone's angle, so the same grasps pass) turns a
    closing axis that close to the contact's inward normal onto it, keeping the centre's
-   distance from the contact, and an axis that passes only by the tolerance onto it keeping
-   the centre's depth (:func:`snap_to_normal`: the regressed direction is the network's
-   least precise output; unsnapped, the tolerance let in many tilted grasps that slip);
+   distance from the contact (:func:`snap_to_normal`: the regressed direction is the
+   network's least precise output), and an axis that passes only by the tolerance onto it
+   keeping the centre's depth (:func:`snap_admitted_by_tolerance`; unsnapped, the tolerance
+   let in many tilted grasps that slip);
    every annotated grasp satisfies it by construction, since the sampler keeps only
    pairs inside both friction cones, so this keeps the decoded grasps inside the
    distribution the grasp classifier was trained on), give each decoded (contact, centre)
@@ -241,18 +242,11 @@ def inward_normals(points: torch.Tensor, contact_index: torch.Tensor, neighbours
 
 
 def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.Tensor,
-                   max_angle_deg: float, tolerance: float = 0.0) -> torch.Tensor:
+                   max_angle_deg: float) -> torch.Tensor:
     """Centres ``(Q, 3)`` (m) with every closing axis ``contact → centre`` that is within
     ``max_angle_deg`` of the contact's inward normal turned onto that normal, keeping the
     centre's distance from the contact (``c' = p + n·|c − p|``: the half-width stays); the
     others are returned unchanged.
-
-    ``tolerance`` (m) > 0 also snaps the axes outside that angle whose centre lies inside the
-    cone widened by a disc of that radius about its apex (:func:`inside_friction_cone`'s
-    ``tolerance``), keeping the centre's depth along the normal (``c' = p + n·((c − p)·n)``):
-    on a thin wall the observed contact lies up to the label radius beside the true one, so a
-    sound pinch (its centre a few mm deep) is decoded with a steeply tilted axis; its depth is
-    the wall's half-thickness, its tilt only the contact's offset.
 
     Why: the regressed centre's direction is the network's least precise output, while for a
     grasp through an observed contact the closing axis of a sound (antipodal) grasp lies near
@@ -263,14 +257,27 @@ def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.
             unit inward normals at the contacts (:func:`inward_normals`).
     """
     offset = centres - contacts
-    length = offset.norm(dim=-1)
     near = _within_angle(offset, inward, max_angle_deg)
-    out = torch.where(near[:, None], contacts + inward * length[:, None], centres)
-    if tolerance > 0:
-        depth = (offset * inward).sum(-1)
-        widened = ~near & _within_widened_cone(offset, inward, depth, max_angle_deg, tolerance)
-        out = torch.where(widened[:, None], contacts + inward * depth[:, None], out)
-    return out
+    return torch.where(near[:, None], contacts + inward * offset.norm(dim=-1)[:, None], centres)
+
+
+def snap_admitted_by_tolerance(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.Tensor,
+                               half_angle_deg: float, tolerance: float) -> torch.Tensor:
+    """Centres ``(Q, 3)`` (m) with every closing axis that only the ``tolerance`` (m) of
+    :func:`inside_friction_cone` admits (outside the cone of ``half_angle_deg``, inside the one
+    widened by a disc of that radius about its apex) turned onto the contact's inward normal,
+    keeping the centre's depth along it (``c' = p + n·((c − p)·n)``); the others unchanged.
+
+    Why: on a thin wall the observed contact lies up to the label radius beside the true one,
+    so a sound pinch (its centre a few mm deep) is decoded with a steeply tilted axis; its
+    depth is the wall's half-thickness, its tilt only the contact's offset. Left tilted, such
+    axes slip (README, "The shipped checkpoint"). Arguments as :func:`snap_to_normal`'s.
+    """
+    offset = centres - contacts
+    depth = (offset * inward).sum(-1)
+    admitted = ~_within_angle(offset, inward, half_angle_deg) & \
+        _within_widened_cone(offset, inward, depth, half_angle_deg, tolerance)
+    return torch.where(admitted[:, None], contacts + inward * depth[:, None], centres)
 
 
 def _within_widened_cone(offset: torch.Tensor, inward: torch.Tensor, depth: torch.Tensor, angle_deg: float,
@@ -353,9 +360,14 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     timings["num_antipodal"] = int(pi.shape[0])
     p = x[pi]
     inward = None
-    if config.axis_snap_deg > 0 and pi.shape[0]:
+    # what only the cone's tolerance admits is snapped whatever axis_snap_deg says
+    tolerance = config.friction_cone_tolerance if 0.0 < config.friction_cone_deg < 90.0 else 0.0
+    if (config.axis_snap_deg > 0 or tolerance > 0) and pi.shape[0]:
         inward = inward_normals(x, pi, camera_position=camera_position)
-        centre = snap_to_normal(p, centre, inward, config.axis_snap_deg, config.friction_cone_tolerance)
+        if config.axis_snap_deg > 0:
+            centre = snap_to_normal(p, centre, inward, config.axis_snap_deg)
+        if tolerance > 0:
+            centre = snap_admitted_by_tolerance(p, centre, inward, config.friction_cone_deg, tolerance)
     width = 2.0 * (centre - p).norm(dim=-1)
     ok = (width < max_width) & (width > 1e-4)
     if config.friction_cone_deg > 0 and bool(ok.any()):

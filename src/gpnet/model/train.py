@@ -174,10 +174,15 @@ class GeometryCache:
         return hit
 
 
+def _label_config(model: GPNet) -> LabelConfig:
+    """The target mapping's thresholds for ``model`` (its anchor radius)."""
+    return LabelConfig(anchor_radius=model.config.anchor_radius)
+
+
 def _mapped_grasps(model: GPNet, x: torch.Tensor, view) -> MappedGrasps:
     """``view``'s annotations mapped onto its prepared cloud ``x (P, 3)`` (same frame)."""
     return map_view_grasps(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
-                           LabelConfig(anchor_radius=model.config.anchor_radius))
+                           _label_config(model))
 
 
 def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Generator, device, cloud_seed: int,
@@ -210,7 +215,7 @@ def _view_step_inputs(model: GPNet, view, config: TrainConfig, rng: np.random.Ge
         raise InputError("no anchors inside the cloud's bounding box")
     if mapped is None:
         mapped = _mapped_grasps(model, x, view)
-    targets = anchor_targets(mapped, anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
+    targets = anchor_targets(mapped, anchors.cpu().numpy(), _label_config(model))
     st = sample_step_targets(x, anchors, targets, rng, config.proposals_per_view, config.positive_fraction,
                              config.grasps_per_view, config.grasp_positive_fraction,
                              config.unlabelled_negative_fraction, mc.pair_radius, config.weight_repeats)
@@ -308,7 +313,7 @@ def evaluate_inference(model: GPNet, source: Sequence, indices: Sequence[int], d
             if anchors.shape[0] == 0:
                 continue
             targets = view_targets(x.cpu().numpy(), view.gt_contacts, view.gt_centres, view.gt_cos, view.gt_success,
-                                   anchors.cpu().numpy(), LabelConfig(anchor_radius=mc.anchor_radius))
+                                   anchors.cpu().numpy(), _label_config(model))
             pi, ai = proposal_pairs(x, anchors, torch.arange(x.shape[0], device=x.device), mc.pair_radius)
             if pi.shape[0] > predict_config.max_proposals:
                 g = torch.Generator().manual_seed(predict_config.seed)
