@@ -69,9 +69,9 @@ def test_outcome_legend_names_the_codes_present(tmp_path, scene):
     from gpnet.viz.markers import outcome_legend
 
     legend = outcome_legend(np.array([5, 0, 0, 42]), {0: "success", 5: "fallen"})
-    assert [label for label, _ in legend] == ["0 success", "5 fallen", "other"]
+    assert [label for label, _ in legend] == ["success (2)", "fallen (1)", "other (1)"]
     np.testing.assert_allclose(legend[0][1], outcome_colours(np.array([0]))[0])
-    assert [label for label, _ in outcome_legend(np.array([1]))] == ["code 1"]
+    assert [label for label, _ in outcome_legend(np.array([1]))] == ["code 1 (1)"]
     mesh, points, grasps = scene
     outcomes = np.array([0, 1, 5])
     plain = render_grasps_png(tmp_path / "a.png", grasps, outcome_colours(outcomes), mesh=mesh)

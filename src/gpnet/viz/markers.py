@@ -87,20 +87,21 @@ def score_colours(scores: np.ndarray, cmap: str = "viridis", vmin: float | None 
 
 
 def outcome_legend(statuses: np.ndarray, names: dict[int, str] | None = None) -> list[tuple[str, np.ndarray]]:
-    """``[(label, rgb (3,))]`` for each outcome code present in ``statuses``, in code order:
-    ``"0 success"`` when ``names`` knows the code, ``"code 7"`` otherwise (grey entries for
-    codes outside the palette share one ``"other"`` label)."""
-    codes = np.unique(np.asarray(statuses).reshape(-1).astype(np.int64))
+    """``[(label, rgb (3,))]`` for each outcome code present in ``statuses``, in code order,
+    each with its count: ``"success (2)"`` when ``names`` knows the code, ``"code 7 (1)"``
+    otherwise (grey entries for codes outside the palette share one ``"other (n)"`` label).
+    (A bare code beside a name read as a count of grasps.)"""
+    codes, counts = np.unique(np.asarray(statuses).reshape(-1).astype(np.int64), return_counts=True)
     names = names or {}
-    legend, other = [], False
-    for code in codes.tolist():
+    legend, other = [], 0
+    for code, count in zip(codes.tolist(), counts.tolist()):
         if 0 <= code < len(_OUTCOME_PALETTE):
-            label = f"{code} {names[code]}" if code in names else f"code {code}"
-            legend.append((label, _OUTCOME_PALETTE[code]))
+            label = names[code] if code in names else f"code {code}"
+            legend.append((f"{label} ({count})", _OUTCOME_PALETTE[code]))
         else:
-            other = True
+            other += count
     if other:
-        legend.append(("other", NAN_COLOUR))
+        legend.append((f"other ({other})", NAN_COLOUR))
     return legend
 
 
