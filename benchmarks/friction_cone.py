@@ -34,11 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-LABEL_RADIUS = 0.0035  # m: gpnet.data.labels' contact radius
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from gpnet.data.labels import LabelConfig
     from gpnet.model.inference import PredictConfig
 
     parser.add_argument("dataset", type=Path)
@@ -72,7 +70,7 @@ def main() -> None:
             continue
         contacts, centres = gt["contacts"][keep], gt["centres"][keep]          # (G, 2, 3), (G, 3)
         distance, nearest = cKDTree(points).query(contacts.reshape(-1, 3))
-        visible = distance <= LABEL_RADIUS
+        visible = distance <= LabelConfig.contact_tolerance   # the label radius
         if not visible.any():
             continue
         index = torch.as_tensor(nearest[visible])
