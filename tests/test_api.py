@@ -154,8 +154,8 @@ def test_cli_defaults_are_the_library_defaults():
                                "width": model_run.VIEW_WIDTH, "height": model_run.VIEW_HEIGHT},
          {"nms": "nms", "collision": "collision_check", "approach": "approach_distance",
           "score_threshold": "score_threshold", "friction_cone": "friction_cone_deg", "axis_snap": "axis_snap_deg",
-          "friction_cone_tolerance": "friction_cone_tolerance", "pitch_samples": "pitch_samples",
-          "max_occluded": "max_occluded", "max_grasps": "max_grasps", "view": "view", "seed": "seed",
+          "friction_cone_tolerance": "friction_cone_tolerance", "normal_radius": "normal_radius",
+          "pitch_samples": "pitch_samples", "max_occluded": "max_occluded", "max_grasps": "max_grasps", "view": "view", "seed": "seed",
           "device": "device", "width": "width", "height": "height"})
     same(_command("evaluate"), {**_fields(SimEvalConfig), **{f"rule_{k}": v for k, v in _fields(RuleConfig).items()},
                                 **_defaults(gpnet.evaluate.run.evaluate)},

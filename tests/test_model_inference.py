@@ -228,7 +228,7 @@ def test_friction_cone_check_keeps_axes_along_the_inward_normal(tiny_checkpoint,
     assert inside_friction_cone(sphere, idx, tangent, 100.0).all()    # a wide cone takes the tangent
     # in predict: every kept grasp passes, and the check only removes grasps
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          friction_cone_deg=0.0, friction_cone_tolerance=0.0)
+                          friction_cone_deg=0.0, friction_cone_tolerance=0.0, normal_radius=0.0)
     everything = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     checked = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(friction_cone_deg=60.0))
     assert 0 < len(checked) < len(everything)
@@ -299,13 +299,103 @@ def test_what_the_tolerance_admits_is_snapped_even_with_axis_snapping_off(tiny_c
     from gpnet.model.network import prepare_cloud
 
     loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
-                          axis_snap_deg=0.0, max_proposals=2000)
+                          axis_snap_deg=0.0, max_proposals=2000, normal_radius=0.0)
     strict = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(friction_cone_tolerance=0.0))
     widened = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose)
     assert loose.friction_cone_tolerance > 0 and len(widened) > len(strict) > 0
     x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double()
     near = torch.cdist(torch.tensor(widened.contacts[:, 0]), x).argmin(1)
     assert inside_friction_cone(x, near, torch.tensor(widened.centres), 30.0 + 0.1).all()
+
+
+def _box_edge(spacing: float = 0.001):
+    """A box's edge seen from above and the +X side: the top face z = 0 (x <= 0) and the side
+    face x = 0 (z <= 0), 1 mm grid, camera up and out along +X (inward normals -Z and -X)."""
+    g = np.arange(-0.015, 0.0151, spacing)
+    a, b = np.meshgrid(g[g <= 0] - spacing / 2, g, indexing="ij")
+    top = np.stack([a.ravel(), b.ravel(), np.zeros(a.size)], 1)
+    side = np.stack([np.zeros(a.size), b.ravel(), a.ravel()], 1)
+    return torch.tensor(np.concatenate([top, side])), np.array([0.4, 0.0, 0.4])
+
+
+def test_aligned_normals_find_the_side_face_next_to_an_edge():
+    """On the side face 0.5 mm below a box's edge, the contact's own 16-point PCA patch reaches
+    over the edge and its normal leans towards the top face (about 24°), so an axis 10° off the
+    side face's normal, away from the top (a sound grasp at friction 0.5), is 34° off it and fails
+    the 30° cone; the best-aligned normal within the label radius is the side face's own."""
+    from gpnet.model.inference import aligned_inward_normals, cone_inward_normals, inside_friction_cone, inward_normals
+
+    cloud, camera = _box_edge()
+    contact = int(torch.argmin((cloud - torch.tensor([0.0, 0.0, -0.0005])).norm(dim=-1)))
+    idx = torch.tensor([contact, contact])
+    t = math.radians(10.0)
+    centres = cloud[idx] + torch.tensor([[-0.02 * math.cos(t), 0.0, 0.02 * math.sin(t)],   # 10° off -X
+                                         [0.0, 0.02, 0.0]])    # along the edge: no face's normal
+    own = inward_normals(cloud, idx, camera_position=camera)
+    assert -own[0, 2] > 0.3                                                    # leans towards -Z (the top's)
+    best = aligned_inward_normals(cloud, idx, centres, 0.0035, camera_position=camera)
+    np.testing.assert_allclose(best[0].numpy(), [-1.0, 0.0, 0.0], atol=1e-9)  # a clean side-face patch
+    assert inside_friction_cone(cloud, idx, centres, 30.0, camera_position=camera).tolist() == [False, False]
+    assert inside_friction_cone(cloud, idx, centres, 30.0, inward=best).tolist() == [True, False]
+    # radius 0 is the contact's own normal, bit for bit
+    assert torch.equal(aligned_inward_normals(cloud, idx, centres, 0.0, camera_position=camera), own)
+    # what inference uses: the own normal where its cone passes (an axis along it), else the
+    # best-aligned; the strict cone here (the 3.5 mm tolerance admits the first axis already)
+    idx3 = torch.tensor([contact] * 3)
+    centres3 = torch.cat([centres, cloud[contact][None] + 0.02 * own[0][None]])
+    chosen = cone_inward_normals(cloud, idx3, centres3, 30.0, 0.0, 0.0035, camera_position=camera)
+    np.testing.assert_allclose(chosen[0].numpy(), [-1.0, 0.0, 0.0], atol=1e-9)
+    assert torch.equal(chosen[2], own[0])
+    assert inside_friction_cone(cloud, idx3, centres3, 30.0, camera_position=camera, tolerance=0.0035).tolist() == \
+        [True, False, True]
+    assert torch.equal(cone_inward_normals(cloud, idx3, centres3, 30.0, 0.0, 0.0, camera_position=camera),
+                       own[[0, 0, 0]])
+    with pytest.raises(Exception, match="normal_radius"):
+        PredictConfig(normal_radius=-0.001)
+
+
+def test_aligned_normals_match_a_naive_twin():
+    """Random cloud: per query, the candidates' normals (its 16 nearest within the radius, by
+    the naive PCA twin) and the one with the largest cosine to the axis."""
+    from gpnet.model.inference import aligned_inward_normals
+    from gpnet.model.ops import estimate_normals_naive
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-0.02, 0.02, size=(300, 3)) * [1.0, 1.0, 0.2]
+    camera = np.array([0.0, 0.0, 0.5])
+    idx = rng.integers(0, 300, size=40)
+    centres = pts[idx] + rng.normal(size=(40, 3)) * 0.01
+    fast = aligned_inward_normals(torch.tensor(pts), torch.tensor(idx), torch.tensor(centres), 0.006,
+                                  camera_position=camera).numpy()
+    inward = -estimate_normals_naive(pts, 16, viewpoint=camera)
+    for q, i in enumerate(idx):
+        d = np.linalg.norm(pts - pts[i], axis=1)
+        near = np.argsort(d, kind="stable")[:16]
+        near = near[d[near] <= 0.006]
+        cand = inward[near]
+        want = cand[np.argmax(cand @ (centres[q] - pts[i]))]
+        np.testing.assert_allclose(fast[q], want, atol=1e-9)
+    assert (np.abs(fast - inward[idx]).max(axis=1) > 1e-6).sum() > 5       # the search does move normals
+
+
+def test_normal_radius_in_predict_keeps_every_grasp_in_its_chosen_cone(tiny_checkpoint, synthetic_points):
+    """predict with normal_radius: more pairs pass the cone than with the contact's own normal,
+    and each kept axis lies in the 30° cone of a normal within the radius."""
+    from gpnet.model.inference import aligned_inward_normals, inside_friction_cone, load_model
+    from gpnet.model.network import prepare_cloud
+
+    loose = PredictConfig(antipodal_threshold=0.0, score_threshold=0.0, nms=False, collision_check=False,
+                          max_proposals=2000, pitch_samples=0, normal_radius=0.0)
+    timings_own, timings_near = {}, {}
+    own = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose, timings=timings_own)
+    near = predict(synthetic_points, checkpoint=tiny_checkpoint, config=loose.replace(normal_radius=0.0035),
+                   timings=timings_near)
+    assert timings_near["num_in_friction_cone"] > timings_own["num_in_friction_cone"] > 0 and len(near) > len(own)
+    x = prepare_cloud(synthetic_points, load_model(tiny_checkpoint).config).double()
+    at = torch.cdist(torch.tensor(near.contacts[:, 0]), x).argmin(1)
+    centres = torch.tensor(near.centres)
+    inward = aligned_inward_normals(x, at, centres, 0.0035)
+    assert inside_friction_cone(x, at, centres, 30.0 + 0.1, tolerance=0.0035, inward=inward).all()
 
 
 def test_snap_to_normal_turns_near_axes_onto_the_inward_normal(tiny_checkpoint, synthetic_points):

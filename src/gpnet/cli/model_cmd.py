@@ -172,6 +172,10 @@ def register(app: typer.Typer) -> None:
                                                       "radius (m; default the label radius): the contact is an observed "
                                                       "point up to that far from the true one; the axes it admits are "
                                                       "snapped onto the normal keeping their depth (0: off)."),
+        normal_radius: float = typer.Option(LabelConfig.contact_tolerance, "--normal-radius", min=0.0, help="Where a contact's own inward "
+                                            "normal fails the friction cone, take the one best aligned with its "
+                                            "closing axis among the observed points this close (m; 0: off): next "
+                                            "to an edge a point a few millimetres in lies on one face."),
         axis_snap: float = typer.Option(30.0, "--axis-snap", min=0.0, max=89.9, help="Turn a "
                                         "closing axis this close (degrees) to the contact's inward normal onto it, "
                                         "keeping the centre's distance from the contact (0: off)."),
@@ -218,7 +222,7 @@ def register(app: typer.Typer) -> None:
             torch.set_num_threads(threads)
         config = PredictConfig(nms=nms, max_grasps=max_grasps, collision_check=collision, approach_distance=approach,
                                friction_cone_deg=friction_cone, friction_cone_tolerance=friction_cone_tolerance,
-                               axis_snap_deg=axis_snap,
+                               axis_snap_deg=axis_snap, normal_radius=normal_radius,
                                score_threshold=score_threshold,
                                pitch_samples=pitch_samples, max_occluded=max_occluded)
         check_prediction_output(out)

@@ -21,6 +21,9 @@ Pipeline (timed per stage in ``timings`` when a dict is passed):
    the angle to the inward PCA normal at ``p``, :func:`gpnet.model.ops.estimate_normals`,
    oriented by the view's camera when it is known (``camera_position``, a depth input) and
    away from the cloud's centroid otherwise, which is wrong on concave surfaces;
+   ``normal_radius`` (the label radius; 0: off): where that cone fails, the normal best
+   aligned with the axis among the observed points that close to the contact,
+   :func:`cone_inward_normals`: next to an edge the contact's own PCA patch straddles two faces;
    ``friction_cone_tolerance`` (the label radius, 3.5 mm; 0: off) widens the cone's apex by a
    disc of that radius, :func:`inside_friction_cone`: the observed contact lies up to that far
    from the true one, which on a thin wall tilts a sound pinch far out of the cone; before
@@ -101,6 +104,7 @@ class PredictConfig(StageConfig):
     friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
     friction_cone_tolerance: float = LabelConfig.contact_tolerance  # m: the cone's apex widened by the label radius (inside_friction_cone)
     axis_snap_deg: float = 30.0  # 0: off; closing axes this close to the inward normal are turned onto it (snap_to_normal)
+    normal_radius: float = LabelConfig.contact_tolerance  # m; 0: off; a contact whose own normal's cone fails takes the best-aligned within it (cone_inward_normals)
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
@@ -120,7 +124,8 @@ class PredictConfig(StageConfig):
         require(isinstance(self.collision_check, bool), owner, "collision_check must be true or false")
         require(0.0 <= self.friction_cone_deg <= 180.0, owner, "friction_cone_deg must be in [0, 180] (0: off)")
         require(0.0 <= self.axis_snap_deg < 90.0, owner, "axis_snap_deg must be in [0, 90) (0: off)")
-        require_non_negative(owner, friction_cone_tolerance=self.friction_cone_tolerance)
+        require_non_negative(owner, friction_cone_tolerance=self.friction_cone_tolerance,
+                             normal_radius=self.normal_radius)
         require(isinstance(self.pitch_samples, int) and not isinstance(self.pitch_samples, bool)
                 and 0 <= self.pitch_samples <= 64, owner, "pitch_samples must be an integer in [0, 64]")
         require(0.0 <= self.max_occluded <= 1.0, owner, "max_occluded must be in [0, 1] (1: off)")
@@ -239,6 +244,55 @@ def inward_normals(points: torch.Tensor, contact_index: torch.Tensor, neighbours
 
     used, inverse = torch.unique(contact_index, return_inverse=True)
     return -estimate_normals(points, neighbours, query_index=used, viewpoint=camera_position)[inverse]
+
+
+def aligned_inward_normals(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
+                           radius: float, neighbours: int = 16, camera_position=None,
+                           candidates: int = 16) -> torch.Tensor:
+    """``(Q, 3)`` unit inward normals for the closing axes ``points[contact_index] → centres
+    (Q, 3)`` (m, the cloud ``points (P, 3)``'s frame): of the :func:`inward_normals` of the
+    observed points within ``radius`` (m) of each contact (its ``candidates`` nearest, the
+    contact included), the one closest in angle to the axis. ``radius`` 0: the contact's own.
+
+    Why: the observed contact stands for a true contact up to the label radius away. Next to
+    an edge its PCA patch straddles two faces and its normal is their blend, 45° off both on
+    a box, while a point a few millimetres in lies on one face; the annotated grasps there are
+    sound (README, friction-cone pass rates)."""
+    if radius <= 0 or contact_index.shape[0] == 0:
+        return inward_normals(points, contact_index, neighbours, camera_position)
+    from gpnet.model.ops.normals import _nearest
+
+    used, inverse = torch.unique(contact_index, return_inverse=True)
+    near = _nearest(points, points[used], max(1, min(int(candidates), points.shape[0])), 2048).to(points.device)
+    far = (points[near] - points[used][:, None]).norm(dim=-1) > radius                # (U, S)
+    near = torch.where(far, used[:, None], near)
+    pool, slot = torch.unique(near, return_inverse=True)
+    normals = inward_normals(points, pool, neighbours, camera_position)[slot][inverse]  # (Q, S, 3)
+    axis = centres - points[contact_index]
+    best = (normals * axis[:, None]).sum(-1).argmax(1)
+    return normals[torch.arange(axis.shape[0], device=axis.device), best]
+
+
+def cone_inward_normals(points: torch.Tensor, contact_index: torch.Tensor, centres: torch.Tensor,
+                        half_angle_deg: float, tolerance: float, radius: float, neighbours: int = 16,
+                        camera_position=None) -> torch.Tensor:
+    """``(Q, 3)`` unit inward normals that inference snaps to and checks the friction cone
+    against, for the closing axes ``points[contact_index] → centres (Q, 3)`` (m, the frame
+    of ``points (P, 3)``): the contact's own (:func:`inward_normals`) where its cone of
+    ``half_angle_deg`` widened by ``tolerance`` (m, :func:`inside_friction_cone`) admits the
+    axis, else the best-aligned within ``radius`` (m, :func:`aligned_inward_normals`).
+
+    Why the own one first: a grasp that passes with it is left as it was, so the radius only
+    adds grasps, those whose contact's patch straddles an edge."""
+    own = inward_normals(points, contact_index, neighbours, camera_position)
+    if radius <= 0 or contact_index.shape[0] == 0:
+        return own
+    ok = inside_friction_cone(points, contact_index, centres, half_angle_deg, tolerance=tolerance, inward=own)
+    if bool(ok.all()):
+        return own
+    out = own.clone()
+    out[~ok] = aligned_inward_normals(points, contact_index[~ok], centres[~ok], radius, neighbours, camera_position)
+    return out
 
 
 def snap_to_normal(contacts: torch.Tensor, centres: torch.Tensor, inward: torch.Tensor,
@@ -361,9 +415,12 @@ def predict_cloud(model: GPNet, points: torch.Tensor, config: PredictConfig | No
     p = x[pi]
     inward = None
     # what only the cone's tolerance admits is snapped whatever axis_snap_deg says
-    tolerance = config.friction_cone_tolerance if 0.0 < config.friction_cone_deg < 90.0 else 0.0
-    if (config.axis_snap_deg > 0 or tolerance > 0) and pi.shape[0]:
-        inward = inward_normals(x, pi, camera_position=camera_position)
+    cone = 0.0 < config.friction_cone_deg < 90.0
+    tolerance = config.friction_cone_tolerance if cone else 0.0
+    radius = config.normal_radius if cone else 0.0   # it picks among normals by the cone
+    if (config.axis_snap_deg > 0 or tolerance > 0 or radius > 0) and pi.shape[0]:
+        inward = cone_inward_normals(x, pi, centre, config.friction_cone_deg, tolerance, radius,
+                                     camera_position=camera_position)
         if config.axis_snap_deg > 0:
             centre = snap_to_normal(p, centre, inward, config.axis_snap_deg)
         if tolerance > 0:
