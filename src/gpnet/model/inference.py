@@ -104,7 +104,7 @@ class PredictConfig(StageConfig):
     friction_cone_deg: float = 30.0  # 0: no friction-cone check of the decoded axis
     friction_cone_tolerance: float = LabelConfig.contact_tolerance  # m: the cone's apex widened by the label radius (inside_friction_cone)
     axis_snap_deg: float = 30.0  # 0: off; closing axes this close to the inward normal are turned onto it (snap_to_normal)
-    normal_radius: float = LabelConfig.contact_tolerance  # m; 0: off; a contact whose own normal's cone fails takes the best-aligned within it (cone_inward_normals)
+    normal_radius: float = LabelConfig.contact_tolerance  # m; 0: off; where the own normal fails the cone, the best-aligned within it (cone_inward_normals)
     collision_check: bool = True
     approach_distance: float = 0.05
     table_clearance: float = 0.0
