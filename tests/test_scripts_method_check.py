@@ -1,4 +1,4 @@
-"""The method check's split (stratified, seeded, disjoint) and the dense config's scale option."""
+"""The method check's split (stratified, seeded, disjoint) and the dense config's scale, scene and view options."""
 import json
 import subprocess
 import sys
@@ -55,3 +55,21 @@ def test_dense_config_keeps_its_default_and_takes_a_scale_policy(tmp_path):
     assert b.object.scale_policy == "none"
     assert a.replace(object=b.object) == b                        # nothing else differs
     assert (a.scenes_per_object, a.views_per_scene, a.sampling.n_pairs, a.sampling.pitches, a.engine) == (2, 16, 375, 4, "mujoco")
+
+
+def test_dense_config_takes_the_friction_cone_sets_scenes_and_views(tmp_path):
+    from gpnet.data.config import GenerateConfig
+
+    script = SCRIPTS / "dense" / "generate_config.py"
+    assert _run(script, tmp_path / "a.json").returncode == 0
+    assert _run(script, tmp_path / "c.json", "--scenes", "1", "--views", "4").returncode == 0
+    a = GenerateConfig.from_json((tmp_path / "a.json").read_text())
+    c = GenerateConfig.from_json((tmp_path / "c.json").read_text())
+    assert (c.scenes_per_object, c.views_per_scene) == (1, 4)
+    assert a.replace(scenes_per_object=1, views_per_scene=4) == c     # nothing else differs
+
+
+def test_dense_config_refuses_a_bad_value_in_one_line(tmp_path):
+    done = _run(SCRIPTS / "dense" / "generate_config.py", tmp_path / "x.json", "--views", "0")
+    assert done.returncode != 0 and "views_per_scene must be an integer >= 1" in done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "x.json").exists()
