@@ -131,11 +131,11 @@ def test_normals_face_the_camera_on_a_bowls_inner_wall():
 
 def test_normals_nearest_neighbours_by_tree_equal_the_dense_scan():
     """The k-d tree (CPU) and the dense scan (other devices) find the same neighbours in the same order."""
-    from gpnet.model.ops.normals import _nearest
+    from gpnet.model.ops.normals import nearest_indices
 
     rng = np.random.default_rng(3)
     cloud = torch.tensor(rng.uniform(0, 0.1, (700, 3)))
     queries = cloud[torch.tensor(rng.integers(0, 700, 90))]
-    tree, dense = _nearest(cloud, queries, 16, 32, tree=True), _nearest(cloud, queries, 16, 32, tree=False)
+    tree, dense = nearest_indices(cloud, queries, 16, 32, tree=True), nearest_indices(cloud, queries, 16, 32, tree=False)
     assert tree.shape == (90, 16) and torch.equal(tree, dense)
-    assert _nearest(cloud, queries[:0], 16, 32, tree=False).shape == (0, 16)
+    assert nearest_indices(cloud, queries[:0], 16, 32, tree=False).shape == (0, 16)

@@ -86,6 +86,7 @@ from gpnet.grasp import Grasps, canonical_rotations, centre_distance, rotation_d
 from gpnet.gripper import DEFAULT_GRIPPER, as_gripper
 from gpnet.model.checkpoint import check_device, load_checkpoint, model_from_checkpoint, resolve_checkpoint
 from gpnet.model.network import GPNet, prepare_cloud
+from gpnet.model.ops.normals import nearest_indices
 from gpnet.model.proposals import proposal_pairs
 
 @dataclasses.dataclass(frozen=True)
@@ -260,10 +261,8 @@ def aligned_inward_normals(points: torch.Tensor, contact_index: torch.Tensor, ce
     sound (README, friction-cone pass rates)."""
     if radius <= 0 or contact_index.shape[0] == 0:
         return inward_normals(points, contact_index, neighbours, camera_position)
-    from gpnet.model.ops.normals import _nearest
-
     used, inverse = torch.unique(contact_index, return_inverse=True)
-    near = _nearest(points, points[used], max(1, min(int(candidates), points.shape[0])), 2048).to(points.device)
+    near = nearest_indices(points, points[used], max(1, min(int(candidates), points.shape[0])), 2048).to(points.device)
     far = (points[near] - points[used][:, None]).norm(dim=-1) > radius                # (U, S)
     near = torch.where(far, used[:, None], near)
     pool, slot = torch.unique(near, return_inverse=True)

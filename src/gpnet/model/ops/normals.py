@@ -41,7 +41,7 @@ def estimate_normals(points: torch.Tensor, k: int = 16, chunk: int = 2048,
     return out if batched else out[0]
 
 
-def _nearest(cloud: torch.Tensor, queries: torch.Tensor, k: int, chunk: int, tree: bool | None = None) -> torch.Tensor:
+def nearest_indices(cloud: torch.Tensor, queries: torch.Tensor, k: int, chunk: int, tree: bool | None = None) -> torch.Tensor:
     """``(M, k)`` int64 indices into ``cloud (N, 3)`` of the ``k`` nearest points of each of
     ``queries (M, 3)``, nearest first: a k-d tree (scipy, float64; ``tree=None``: on the CPU),
     else dense distances in row chunks (the CPU's dense scan of every point dominated
@@ -62,7 +62,7 @@ def _normals_at(cloud: torch.Tensor, queries: torch.Tensor, k: int, chunk: int,
     the cloud, oriented towards ``viewpoint (3,)`` or, without one, away from the centroid."""
     centroid = cloud.mean(0)
     out = torch.empty_like(queries)
-    neighbours = _nearest(cloud, queries, k, chunk)                                # (M, k)
+    neighbours = nearest_indices(cloud, queries, k, chunk)                         # (M, k)
     for s in range(0, queries.shape[0], chunk):
         rows = queries[s:s + chunk]
         nb = cloud[neighbours[s:s + chunk]]                                        # (R, k, 3)
